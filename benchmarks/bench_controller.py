@@ -10,16 +10,13 @@ only the ratios printed side by side mean much.
 from __future__ import annotations
 
 import math
-import sys
 import timeit
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fmu_controller.quadrotor import ControllerGains, QuadrotorController, VehicleParameters  # noqa: E402
-from fmu_controller.references import make_reference  # noqa: E402
+from fmu_controller.quadrotor import ControllerGains, QuadrotorController, VehicleParameters
+from fmu_controller.references import make_reference
 
 INERTIA = ((0.0082, 0.0001, -0.0002), (0.0001, 0.0084, 0.0003), (-0.0002, 0.0003, 0.0145))
 

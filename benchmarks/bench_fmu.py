@@ -1,50 +1,39 @@
-"""One closed-loop step through both FMUs vs the same step with the math cores in process.
+"""One closed-loop step through both FMUs, stepped by the master, vs the same step with the math cores in process.
 
     python benchmarks/bench_fmu.py
 
-FMU path: set the controller's 18 state inputs, doStep the controller, get
-its 4 command outputs, set them on the plant, doStep the plant, get its 18
-state outputs (raw fmi2SetReal/DoStep/GetReal calls with ctypes arrays built
-once). In-process path: QuadrotorController.compute and QuadrotorPlant.advance
-called directly. Both in one run, side by side: the machine is shared and noisy.
+FMU path: the master (no recording) on the pair, sequential: per step the
+plant's 18 state outputs go to the controller, it steps, its 4 command
+outputs go to the plant, the plant steps. In-process path:
+QuadrotorController.compute and QuadrotorPlant.advance called directly. Both
+in one run, side by side: the machine is shared and noisy.
 """
 
 from __future__ import annotations
 
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import build_fmus  # noqa: E402
-from cosim.fmi import FmuInstance  # noqa: E402
-from cosim.loop import CONTROLLER_INPUTS, PLANT_INPUTS  # noqa: E402
-from cosim.vehicles import fmu_parameters, load_vehicle  # noqa: E402
-from fmu_controller.configuration import configure  # noqa: E402
-from fmu_plant.parameters import PlantParameters  # noqa: E402
-from fmu_plant.plant import QuadrotorPlant  # noqa: E402
+from fmu_controller.configuration import configure
+from fmu_plant.parameters import PlantParameters
+from fmu_plant.plant import QuadrotorPlant
+from quadfmu.build import build_fmu
+from quadfmu.engine import Master
+from quadfmu.system import closed_loop_system, fmu_parameters, load_vehicle
 
 H = 0.001
 STEPS = 2000
 REPEATS = 5
 
 
-def fmu_loop(controller, plant):
-    state_out, state_in = plant.real_port(CONTROLLER_INPUTS), controller.real_port(CONTROLLER_INPUTS)
-    command_out, command_in = controller.real_port(PLANT_INPUTS), plant.real_port(PLANT_INPUTS)
-    step_c, step_p = controller.do_step, plant.do_step
+def master_loop(controller_fmu, plant_fmu):
+    master = Master(closed_loop_system(), {"controller": controller_fmu, "plant": plant_fmu})
 
     def run(n0):
-        for n in range(n0, n0 + STEPS):
-            t = n * H
-            state_in.set(state_out.get())
-            step_c(t, H)
-            command_in.set(command_out.get())
-            step_p(t, H)
+        master.run(stop_time=(n0 + STEPS) * H, step=H, start_time=n0 * H, output_interval=STEPS * H, record=[])
 
-    return run
+    return master, run
 
 
 def in_process_loop():
@@ -77,16 +66,13 @@ def best(run):
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        build_fmus.build_all(out)
-        data = load_vehicle()
-        with FmuInstance(out / "QuadrotorController.fmu", "controller") as c, \
-                FmuInstance(out / "QuadrotorPlant.fmu", "plant") as p:
-            for inst, component in ((c, "controller"), (p, "plant")):
-                inst.initialize(parameters=fmu_parameters(data, component))
-            fmu = best(fmu_loop(c, p))
+        paths = [build_fmu(name, out) for name in ("QuadrotorController", "QuadrotorPlant")]
+        master, run = master_loop(*paths)
+        with master:
+            fmu = best(run)
         inproc = best(in_process_loop())
     print(f"closed-loop step, h = {H} s, best of {REPEATS} x {STEPS} steps")
-    print(f"  through both FMUs (fmpy raw calls)   {fmu:8.1f} µs")
+    print(f"  through both FMUs (the master)       {fmu:8.1f} µs")
     print(f"  math cores in process                {inproc:8.1f} µs")
     print(f"  ratio FMU / in-process               {fmu / inproc:8.2f}   (aim: at most 1.5)")
 

@@ -19,17 +19,14 @@ the ideal plant, and prints the cost ratio rotors / ideal against its budget of 
 from __future__ import annotations
 
 import math
-import os
-import sys
 import time
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from fmu_plant import PlantParameters, QuadrotorPlant  # noqa: E402
-from fmu_plant.rotations import euler_to_quat  # noqa: E402
+from fmu_plant import PlantParameters, QuadrotorPlant
+from fmu_plant.rotations import euler_to_quat
 
 STEP = 1e-3
 SPAN = 1.0
@@ -137,7 +134,7 @@ def main():
     error = float(np.abs(positions - reference).max())
     print(f"manoeuvre: {SPAN:g} s in {STEP * 1e3:g} ms calls (zero-order hold), full inertia matrix, "
           f"|ω| up to {np.linalg.norm(plant.w_B):.1f} rad/s at the end")
-    print(f"accuracy: largest position error over the run against DOP853 at rtol = atol = 1e-13")
+    print("accuracy: largest position error over the run against DOP853 at rtol = atol = 1e-13")
     print(f"plant (RKMK4, max_substep {PARAMS.max_substep:g} s): position error {error:.1e} m")
 
     # For each solve_ivp configuration, the loosest tolerance that is at least as accurate as the plant.

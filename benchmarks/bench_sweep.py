@@ -13,7 +13,7 @@ FMU load, the scheduling, the transfers, the metrics and the table.
   the runs; the sweep machinery's overhead per run =
   (sweep time x workers - summed own time) / summed own time;
 * for reference, the same runs through the master in this process
-  (``cosim.master.Master.run``, what ``quadfmu simulate`` does).
+  (a warm :class:`quadfmu.engine.Master`, what ``quadfmu simulate`` steps).
 
 This machine's speed drifts by 10-30 % over tens of seconds, so each
 configuration is measured ``--repeat`` times, alternating, and the best is
@@ -26,11 +26,15 @@ import argparse
 import sys
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from quadfmu.build import build_all
+from quadfmu.engine import Master
+from quadfmu.studies.cases import prepare
+from quadfmu.studies.runner import run_sweep
+from quadfmu.studies.spec import load_spec
+from quadfmu.studies.table import read_table
+from quadfmu.system import open_system
 
 SPEC = """
 [sweep]
@@ -49,22 +53,14 @@ seed = 2024
 
 
 def master_time(prepared, runs: int) -> float:
-    """Seconds the master takes to simulate the runs one after another in this process (FMUs loaded apart)."""
-    from cosim.master import Master
-    from cosim.ssp import read_system
-
-    system = read_system(prepared.ssp)
+    """Seconds a warm master takes to simulate the runs one after another in this process (FMUs loaded apart)."""
     total = 0.0
-    with tempfile.TemporaryDirectory() as tmp:
-        with zipfile.ZipFile(prepared.ssp) as archive:
-            archive.extractall(tmp)
-        fmus = {name: Path(tmp) / c.source for name, c in system.components.items()}
+    with open_system(prepared.ssp) as files, Master(files.system, files.fmus) as master:
         for run in range(runs):
-            with Master(system, fmus, prepared.case(run)["parameters"]) as master:
-                began = time.perf_counter()
-                master.run(prepared.stop, prepared.step, start_time=prepared.start,
-                           output_interval=prepared.spec.output_interval)
-                total += time.perf_counter() - began
+            began = time.perf_counter()
+            master.run(prepared.case(run)["parameters"], stop_time=prepared.stop, step=prepared.step,
+                       start_time=prepared.start, output_interval=prepared.spec.output_interval)
+            total += time.perf_counter() - began
     return total
 
 
@@ -73,16 +69,12 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=64)
     parser.add_argument("--stop-time", type=float, default=5.0)
     parser.add_argument("--repeat", type=int, default=2)
-    parser.add_argument("--ssp", default=str(ROOT / "dist" / "QuadrotorSystem.ssp"))
+    parser.add_argument("--ssp", default="dist/QuadrotorSystem.ssp", help="built there if missing")
     args = parser.parse_args(argv)
-
-    from cosim.sweep import load_spec, prepare, read_table, run_sweep
 
     ssp = Path(args.ssp)
     if not ssp.exists():
-        import build_fmus
-
-        build_fmus.build_all(ssp.parent)
+        build_all(ssp.parent)
     with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
         spec = Path(tmp) / "bench.toml"
         spec.write_text(SPEC.format(ssp=ssp.resolve(), stop_time=args.stop_time, runs=args.runs))

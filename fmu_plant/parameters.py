@@ -168,7 +168,7 @@ class PlantParameters:
         τ_m > 0, s: first-order lag of each rotor speed, ẇ = (w_cmd - w) / τ_m (``rotors``).
 
     The rotor entries are checked whatever the actuator model (their defaults are those of
-    ``vehicles/quadrotor_1kg.toml``).
+    the vehicle data of ``quadrotor_1kg``).
     """
 
     mass: float = 1.0

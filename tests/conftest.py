@@ -1,14 +1,26 @@
-"""Shared fixtures: FMUs built once per test session into a temporary folder."""
+"""Shared fixtures: FMUs built once per test session into a temporary folder; markers by folder."""
+
+from pathlib import Path
 
 import pytest
 
-import build_fmus
+from quadfmu.build import build_all
+
+_FOLDER_MARKERS = {"fmu": "fmu", "system": "system"}
+
+
+def pytest_collection_modifyitems(items):
+    # tests/fmu/* load the FMUs through a host; tests/system/* run the system.
+    for item in items:
+        folder = Path(str(item.fspath)).parent.name
+        if folder in _FOLDER_MARKERS:
+            item.add_marker(getattr(pytest.mark, _FOLDER_MARKERS[folder]))
 
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("dist")
-    build_fmus.build_all(out)
+    build_all(out)
     return out
 
 
@@ -20,3 +32,8 @@ def controller_fmu(fmu_dir):
 @pytest.fixture(scope="session")
 def plant_fmu(fmu_dir):
     return fmu_dir / "QuadrotorPlant.fmu"
+
+
+@pytest.fixture(scope="session")
+def system_ssp(fmu_dir):
+    return fmu_dir / "QuadrotorSystem.ssp"

@@ -1,0 +1,201 @@
+"""The controller FMU: a thin pythonfmu adapter over the control law of :mod:`fmu_controller`.
+
+Timing: a sampled-data controller. ``doStep(t, h)`` samples the measured state
+(its inputs, set by the master for time t) and the reference at t, and the
+outputs after the step are the command so computed, held until the next
+step. In initialization mode the outputs are computed from the inputs set
+there, so the first command is already right. No output depends on an input
+within a step (no feedthrough at communication points).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..configuration import configure
+from ..quadrotor import MeasurementError, validate_measurement
+from ..references import ReferenceSample
+from .plumbing import FmiSlave, SlaveError, Var, matrix, parameter as _parameter, vector as _vector
+
+DEFAULTS_FILE = "quadrotor_controller_defaults.json"
+
+
+INPUTS = (
+    _vector("position", "input", "m", "Measured position, world frame (z up)")
+    + _vector("velocity", "input", "m/s", "Measured velocity, world frame")
+    + matrix("R", "input", "1", "Measured rotation body to world", identity_start=True)
+    + _vector("omega", "input", "rad/s", "Measured angular velocity, body frame")
+)
+REFERENCE_INPUTS = (
+    _vector("reference.position", "input", "m", "External reference position (reference_source = external)")
+    + _vector("reference.velocity", "input", "m/s", "External reference velocity")
+    + _vector("reference.acceleration", "input", "m/s2", "External reference acceleration")
+    + _vector("reference.jerk", "input", "m/s3", "External reference jerk")
+    + _vector("reference.snap", "input", "m/s4", "External reference snap")
+    + [Var("reference.yaw", "Real", "input", 0.0, "rad", "External reference yaw"),
+       Var("reference.yaw_rate", "Real", "input", 0.0, "rad/s", "External reference yaw rate"),
+       Var("reference.yaw_acceleration", "Real", "input", 0.0, "rad/s2", "External reference yaw acceleration")]
+)
+# The command and the diagnostics are constant between communication points: discrete.
+OUTPUTS = list(v._replace(variability="discrete") for v in (
+    [Var("thrust", "Real", "output", 0.0, "N", "Thrust command T (the force along body z is k_T T)")]
+    + _vector("torque", "output", "N.m", "Torque command, body frame")
+    + [Var("lyapunov", "Real", "output", 0.0, "1", "Lyapunov function V of the closed loop (at the sampled state)"),
+       Var("lyapunov_decrease", "Real", "output", 0.0, "1/s", "W = -dV/dt >= 0 (at the sampled state)"),
+       Var("attitude_error", "Real", "output", 0.0, "1", "xi = 1 - n.n*, in [0, 2]"),
+       Var("angular_velocity_error", "Real", "output", 0.0, "rad/s", "|e_omega|"),
+       Var("yaw_error", "Real", "output", 0.0, "rad",
+           "Yaw about the thrust axis minus the reference yaw, in (-pi, pi]; 0 while undefined (tilt near 180 deg)")]
+    + _vector("position_error", "output", "m", "Position minus reference position")
+    + _vector("position_reference", "output", "m", "Reference position")
+    + [Var("thrust_bound", "Real", "output", 0.0, "N",
+           "Largest thrust the law can command, m (sup|g e3 + p''_d| + sup|u|)/k_T (internal reference)")]
+))
+PARAMETERS = (
+    [_parameter("mass", "Real", "kg", "Vehicle mass")]
+    + matrix("inertia", "parameter", "kg.m2", "Inertia matrix J, body frame")
+    + [_parameter("k_T", "Real", "1", "Thrust gain: force along body z = k_T * thrust"),
+       _parameter("gravity", "Real", "m/s2", "Gravitational acceleration"),
+       _parameter("double_integrator", "Integer", None, "Double-integrator law: 1 or 2 (the paper's options)"),
+       _parameter("saturation", "String", None, "Saturation family: sqrt or tanh"),
+       _parameter("position_gain", "Real", "1/s2", "Slope at 0 of the position saturation sigma"),
+       _parameter("position_bound", "Real", "m/s2", "Bound of the position saturation sigma"),
+       _parameter("velocity_gain", "Real", "1/s", "Slope at 0 of the velocity saturation rho"),
+       _parameter("velocity_bound", "Real", "m/s2", "Bound of the velocity saturation rho"),
+       _parameter("beta", "Real", "1", "Option 2: cross-term weight, in (0, 1)"),
+       _parameter("k_sigma", "Real", "1/s", "Option 1: gain k_sigma"),
+       _parameter("stretch", "Real", "s3/m3", "Option 1: stretch coefficient c of zeta; 0 means 1/bound^3"),
+       _parameter("k_theta", "Real", "1/s", "Attitude error gain k_theta"),
+       _parameter("c_theta", "Real", "1", "Weight c_theta of V_theta = c_theta xi"),
+       _parameter("k_omega", "Real", "1/s", "Angular velocity error gain k_omega"),
+       _parameter("gamma_omega", "Real", "1", "Weight gamma_omega of |e_omega|^2/2 in V"),
+       _parameter("yaw_kp", "Real", "1/s2", "Yaw tracking stiffness"),
+       _parameter("yaw_kd", "Real", "1/s", "Yaw tracking damping"),
+       _parameter("thrust_limit", "Real", "N",
+                  "Largest thrust T the vehicle can produce; the feasibility check refuses gains and a reference "
+                  "whose thrust bound exceeds it (0: no known limit)"),
+       _parameter("reference_source", "String", None, "internal (the trajectory below) or external (the inputs)"),
+       _parameter("trajectory", "String", None, "hover, circle, figure8, helix or waypoints")]
+    + _vector("trajectory_center", "parameter", "m", "Trajectory center (hover point)")
+    + [_parameter("trajectory_size", "Real", "m", "Circle/helix radius, figure-eight half-width"),
+       _parameter("trajectory_period", "Real", "s", "Period of circle, figure-eight, helix"),
+       _parameter("trajectory_climb_rate", "Real", "m/s", "Helix vertical speed"),
+       _parameter("trajectory_yaw", "Real", "rad", "Reference yaw at t = 0"),
+       _parameter("trajectory_yaw_rate", "Real", "rad/s", "Reference yaw rate"),
+       _parameter("waypoints", "String", None,
+                  "Minimum-snap waypoints, rows 't x y z [yaw]' separated by ';' (trajectory = waypoints)")]
+)
+
+# Output -> the knowns it depends on in initialization mode (InitialUnknowns); parameters
+# (initial="exact") are knowns there too. Within a step no output depends on an input.
+_INPUT_NAMES = [v.name for v in INPUTS + REFERENCE_INPUTS]
+_PARAMETER_NAMES = [v.name for v in PARAMETERS]
+INITIAL_DEPENDENCIES = {
+    **{v.name: _INPUT_NAMES + _PARAMETER_NAMES for v in OUTPUTS if v.name != "thrust_bound"},
+    "thrust_bound": _PARAMETER_NAMES,
+}
+
+
+class QuadrotorController(FmiSlave):
+    """Bounded, Lyapunov-certified quadrotor trajectory-tracking controller."""
+
+    VARIABLES = tuple(INPUTS + REFERENCE_INPUTS + OUTPUTS + PARAMETERS)
+    MODEL_DESCRIPTION = (
+        "Bounded Lyapunov-based quadrotor trajectory-tracking controller (Pereira and Dimarogonas). "
+        "Sampled-data: doStep(t, h) samples the inputs (state at t) and the reference at t; the outputs "
+        "after the step are that command, held over [t, t + h]. In initialization mode the outputs are "
+        "computed from the inputs set there. No feedthrough within a step. Needs a Python 3 runtime with "
+        "numpy on the host (pythonfmu)."
+    )
+    INITIAL_DEPENDENCIES = INITIAL_DEPENDENCIES
+    DEFAULTS_FILE = DEFAULTS_FILE
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        vr = self.vr
+        self._in_reference = [vr[v.name] for v in REFERENCE_INPUTS]
+        self._out = [vr[v.name] for v in OUTPUTS]
+        # Inputs and outputs are declared contiguously: read and write them as slices.
+        state = [vr[v.name] for v in INPUTS]
+        assert state == list(range(state[0], state[0] + 18))
+        self._state_slice = slice(state[0], state[0] + 18)
+        command = self._out[:-1]  # all but thrust_bound, which configure() sets
+        assert command == list(range(command[0], command[0] + len(command)))
+        self._command_slice = slice(command[0], command[0] + len(command))
+        self.controller = None
+        self.reference = None
+        self._zero_attitude_warned = False
+
+    # ------------------------------------------------------------------ configuration
+    def configure(self):
+        values, vr = self.values, self.vr
+        configured = configure(lambda name: values[vr[name]])
+        self.controller, self.reference = configured.controller, configured.reference
+        values[vr["thrust_bound"]] = configured.thrust_bound
+
+    # ------------------------------------------------------------------ the command
+    def _reference_sample(self, t):
+        if self.reference is not None:
+            return self.reference.sample(t)
+        v = self.values
+        r = [v[i] for i in self._in_reference]
+        return ReferenceSample(tuple(r[0:3]), tuple(r[3:6]), tuple(r[6:9]), tuple(r[9:12]), tuple(r[12:15]),
+                               r[15], r[16], r[17])
+
+    def _command(self, t):
+        v = self.values
+        state = v[self._state_slice]
+        position, velocity, R, omega = state[0:3], state[3:6], state[6:15], state[15:18]
+        if not any(R):
+            # No measurement yet (a host that starts every connector at 0): hover thrust, no torque.
+            if not self._zero_attitude_warned:
+                self.warn(f"t = {t!r}: the rotation input R is all zeros (no measurement yet); commanding "
+                          "hover thrust m g / k_T and zero torque until it arrives")
+                self._zero_attitude_warned = True
+            vehicle = self.controller.vehicle
+            out = self._out
+            v[out[0]] = vehicle.mass * vehicle.gravity / vehicle.k_T
+            v[out[1]] = v[out[2]] = v[out[3]] = 0.0
+            return
+        validate_measurement(position, velocity, R, omega)
+        reference = self._reference_sample(t)
+        if self.reference is None:
+            self._check_external(reference)
+        c = self.controller.compute(position, velocity, R, omega, reference)
+        values = (c.thrust, *c.torque, c.lyapunov, c.lyapunov_decrease, c.attitude_error,
+                  c.angular_velocity_error, 0.0 if math.isnan(c.yaw_error) else c.yaw_error,
+                  *c.position_error, *c.position_reference)
+        if not math.isfinite(sum(values)):
+            for i, x in zip(self._out, values):
+                if not math.isfinite(x):
+                    raise SlaveError(f"{self.name_of(i)} = {x!r}: the command is not finite")
+        v[self._command_slice] = values
+
+    def _check_external(self, reference):
+        for name, vec in zip(("position", "velocity", "acceleration", "jerk", "snap"), reference[:5]):
+            for k, x in enumerate(vec, 1):
+                if not math.isfinite(x):
+                    raise SlaveError(f"reference.{name}[{k}] = {x!r} is not finite")
+        a = reference.acceleration
+        g = math.sqrt(a[0] ** 2 + a[1] ** 2 + (a[2] + self.controller.vehicle.gravity) ** 2)
+        if not g > self.controller.u_norm_bound:
+            raise SlaveError(
+                f"infeasible external reference: |g e3 + reference.acceleration| = {g:.6g} m/s2 is not above "
+                f"sup|u| = {self.controller.u_norm_bound:.6g} m/s2")
+
+    # ------------------------------------------------------------------ FMI hooks
+    def initial_outputs(self):
+        self._command(self.start_time)
+
+    def step(self, t, h):
+        try:
+            self._command(t)
+        except MeasurementError as error:
+            raise SlaveError(str(error)) from None
+
+    def get_memory(self):
+        return self._zero_attitude_warned
+
+    def set_memory(self, memory):
+        self._zero_attitude_warned = memory
+

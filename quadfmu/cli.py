@@ -1,0 +1,301 @@
+"""``quadfmu``: build the FMUs, co-simulate the closed loop from its SSP file, sweep, report, plot.
+
+    quadfmu simulate [--ssp FILE] [--parameter-set NAME ...] [--stop-time S] [--step S] [--order ORDER]
+                     [--output-interval S] [--set component.variable=VALUE ...]
+                     [--output CSV] [--plot PNG | --no-plot]
+    quadfmu plot RESULTS.csv [--output PNG]
+    quadfmu sweep SPEC.toml [--output TABLE.csv] [--scheduler tcp://HOST:PORT] [--workers N] [--resume]
+    quadfmu report TABLE.csv [--output REPORT.html|REPORT.md] [--worst N]
+    quadfmu build [--out DIR] [--vehicle NAME] [--for-native-hosts] [--ssp-folder DIR]
+
+This module is argparse and exit codes only: bad input (a missing or corrupt
+FMU or SSP, an unknown --set name, a value of the wrong type, an infeasible
+scenario) is a :class:`~quadfmu.errors.QuadfmuError` from the layers below,
+printed as one line with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+from pathlib import Path
+
+from . import __version__
+from .errors import QuadfmuError
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "UsageError", "main"]
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+LOCAL_DIST = Path("dist")
+
+
+class UsageError(QuadfmuError):
+    """Bad input from the command line."""
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+def _overrides(items) -> dict:
+    out = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise UsageError(f"--set {item!r}: expected component.variable=VALUE")
+        out[name.strip()] = value  # converted by each variable's declared type when set
+    return out
+
+
+def _check_writable(path: Path, what: str) -> None:
+    """Refuse, before anything runs, an output path whose folder cannot be made or written."""
+    if path.is_dir():
+        raise UsageError(f"cannot write the {what} {path}: it is a folder")
+    existing = path.parent
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir() or not os.access(existing, os.W_OK):
+        raise UsageError(f"cannot write the {what} {path}: {existing} is not a writable folder")
+
+
+def _user_cache() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "quadfmu" / __version__
+
+
+def _writable_folder(folder: Path) -> bool:
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    return existing.is_dir() and os.access(existing, os.W_OK)
+
+
+def default_system() -> Path:
+    """./dist/QuadrotorSystem.ssp, else the user cache's; built into ./dist (or the cache) when neither exists."""
+    from .build import ARCHIVE_NAME, build_all
+
+    for folder in (LOCAL_DIST, _user_cache()):
+        if (folder / ARCHIVE_NAME).is_file():
+            return folder / ARCHIVE_NAME
+    folder = LOCAL_DIST if _writable_folder(LOCAL_DIST) else _user_cache()
+    print(f"no {ARCHIVE_NAME} yet: building the FMUs and the system into {folder}/", file=sys.stderr)
+    build_all(folder)
+    return folder / ARCHIVE_NAME
+
+
+def _system_path(given) -> Path:
+    if given is None:
+        return default_system()
+    path = Path(given)
+    if not path.exists():
+        raise UsageError(f"no SSP file at {path}")
+    return path
+
+
+class _Interrupt:
+    """SIGINT and SIGTERM, while installed, ask the run to stop; the master polls this every step."""
+
+    def __init__(self):
+        self.requested = False
+
+    def __call__(self, *_):
+        self.requested = True
+
+    def __enter__(self):
+        self._previous = {s: signal.signal(s, self) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, *exc):
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+
+# ---------------------------------------------------------------------------------------------- commands
+def simulate(args) -> int:
+    from tqdm import tqdm
+
+    from .engine import ArrayRecorder, CsvRecorder, Master
+    from .studies.metrics import summarize
+    from .system import open_system
+
+    output = Path(args.output)
+    _check_writable(output, "results")
+    if not args.no_plot:
+        _check_writable(Path(args.plot), "plot")
+    ssp_path = _system_path(args.ssp)
+    with open_system(ssp_path) as files:
+        start, stop, step = files.system.default_experiment
+        stop = args.stop_time if args.stop_time is not None else stop
+        step = args.step if args.step is not None else (step or 0.001)
+        if stop is None:
+            raise UsageError("no stop time: give --stop-time")
+        parameters = files.parameters(args.parameter_set, _overrides(args.set))
+        memory = ArrayRecorder()
+        with Master(files.system, files.fmus, order=args.order) as master, _Interrupt() as interrupt, \
+                tqdm(total=stop - (start or 0.0), unit="s", unit_scale=True, desc="simulate", dynamic_ncols=True,
+                     disable=not sys.stderr.isatty(),
+                     bar_format="{l_bar}{bar}| {n:.3f}/{total:g} s [{elapsed}<{remaining}]") as bar:
+            outcome = master.run(parameters, stop_time=stop, step=step, start_time=start or 0.0,
+                                 output_interval=args.output_interval, recorders=[CsvRecorder(output), memory],
+                                 progress=lambda t, _: bar.update(t - (start or 0.0) - bar.n),
+                                 stop_requested=lambda: interrupt.requested)
+    if outcome.stopped:
+        print(f"quadfmu: interrupted at t = {outcome.end_time:g} s; the {outcome.rows} rows computed are in "
+              f"{output}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f"results: {output}")
+    for line in summarize(memory.result()).lines():
+        print(line)
+    if not args.no_plot:
+        from .studies.plots import plot_result
+
+        sets = args.parameter_set or list(files.system.parameter_sets)
+        plot = plot_result(memory.result(), args.plot, title=f"{ssp_path.name}: {' + '.join(sets)}")
+        print(f"plot: {plot}")
+    return 0
+
+
+def plot(args) -> int:
+    from .engine import read_results
+    from .studies.plots import plot_result
+
+    result = read_results(args.results)
+    out = Path(args.output) if args.output else Path(args.results).with_suffix(".png")
+    _check_writable(out, "plot")
+    try:
+        print(f"plot: {plot_result(result, out, title=Path(args.results).name)}")
+    except KeyError as error:
+        raise UsageError(f"{args.results} lacks the column {error}") from None
+    return 0
+
+
+def sweep(args) -> int:
+    from .studies.runner import run_sweep
+    from .studies.spec import load_spec
+
+    ssp = Path(args.ssp) if args.ssp else None
+    if ssp is not None and not ssp.exists():
+        raise UsageError(f"no SSP file at {ssp}")
+    if ssp is None and load_spec(args.spec).ssp is None:
+        ssp = default_system()
+    try:
+        result = run_sweep(args.spec, args.output, ssp=ssp, scheduler=args.scheduler, workers=args.workers,
+                           resume=args.resume, overwrite=args.overwrite,
+                           progress=False if args.no_progress else None, timeout=args.timeout)
+    except KeyboardInterrupt:
+        print("quadfmu: interrupted; the finished runs are in the table (--resume adds the others)",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if result.skipped:
+        print(f"{result.skipped} of {result.total} runs were already in {result.table}")
+    if result.ran:
+        rate = result.ran / max(result.elapsed, 1e-9) * 60.0
+        print(f"{result.ran} runs ({result.failed} failed) in {result.elapsed:.1f} s on {result.workers} workers "
+              f"({rate:.1f} runs/min): {result.table}")
+    else:
+        print(f"nothing to run: {result.table}")
+    return 0
+
+
+def report(args) -> int:
+    from .studies.report import write_report
+
+    print(f"report: {write_report(args.table, args.output, worst=args.worst, ssp=args.ssp)}")
+    return 0
+
+
+def build(args) -> int:
+    from .build import build_all, write_ssp_folder
+
+    for path in build_all(args.out, args.vehicle, args.for_native_hosts):
+        print(path)
+    if args.ssp_folder:
+        for path in write_ssp_folder(args.ssp_folder, args.out):
+            print(path)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    from .engine import ORDERS
+    from .system import DEFAULT_VEHICLE
+
+    parser = argparse.ArgumentParser(prog="quadfmu", description="Build and co-simulate the quadrotor controller "
+                                                                 "and plant FMUs.")
+    parser.add_argument("--version", action="version", version=f"quadfmu {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    system_help = (f"system file (default: {LOCAL_DIST}/QuadrotorSystem.ssp in the current folder, else the "
+                   f"user cache {_user_cache()}/; built into ./{LOCAL_DIST} where the current folder is "
+                   "writable, else into the cache)")
+    s = sub.add_parser("simulate", help="run a scenario from the SSP file (default: the figure-eight)",
+                       description="Co-simulate the system; results and the plot go to the current folder.")
+    s.add_argument("--ssp", help=system_help)
+    s.add_argument("--parameter-set", action="append",
+                   help="parameter set, repeatable: one bound in the SSD, or parameters/NAME[.COMPONENT].ssv "
+                        "of the archive, e.g. crazyflie, scenario_circle (default: the sets the SSD binds)")
+    s.add_argument("--stop-time", type=float, help="seconds (default: the SSP's DefaultExperiment)")
+    s.add_argument("--step", type=float, help="communication step, s (default: the SSP's, else 0.001)")
+    s.add_argument("--order", choices=ORDERS, default="sequential",
+                   help="sequential: each FMU in the SSD's order gets the latest outputs, no delay (default); "
+                        "jacobi: all step, then all exchange (libcosim's ordering, a one-step delay)")
+    s.add_argument("--output-interval", type=float, default=0.01, help="recording interval, s (default: 0.01)")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override a parameter, e.g. controller.position_gain=1.5 (repeatable)")
+    s.add_argument("--output", default="results/simulation.csv", help="result CSV (default: results/simulation.csv)")
+    s.add_argument("--plot", default="results/simulation.png", help="plot PNG (default: results/simulation.png)")
+    s.add_argument("--no-plot", action="store_true", help="do not draw the plot")
+    s.set_defaults(run=simulate)
+    p = sub.add_parser("plot", help="draw the figures of a result CSV again")
+    p.add_argument("results", help="a CSV written by 'quadfmu simulate'")
+    p.add_argument("--output", help="PNG path (default: next to the CSV)")
+    p.set_defaults(run=plot)
+    w = sub.add_parser("sweep", help="run a parameter sweep (grids, random draws) on dask.distributed")
+    w.add_argument("spec", help="SPEC file (TOML): scenario, fixed values, [grid] and [random] parameters, runs, seed")
+    w.add_argument("--output", help="table CSV (default: the SPEC's [sweep] output, else results/SPEC.csv)")
+    w.add_argument("--ssp", help="system file (default: the SPEC's [sweep] ssp, else as for simulate)")
+    w.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use a running dask scheduler and its workers "
+                                                                   "(default: a local cluster)")
+    w.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core)")
+    w.add_argument("--resume", action="store_true", help="keep the table's finished runs and run the others")
+    w.add_argument("--overwrite", action="store_true", help="start the table again")
+    w.add_argument("--timeout", type=float, default=60.0,
+                   help="seconds to wait for the scheduler and a first worker (default: 60)")
+    w.add_argument("--no-progress", action="store_true", help="no progress bar")
+    w.set_defaults(run=sweep)
+    r = sub.add_parser("report", help="HTML or Markdown report of a sweep table, with plots")
+    r.add_argument("table", help="a table written by 'quadfmu sweep'")
+    r.add_argument("--output", help="report.html or report.md (default: TABLE_report.html next to the table)")
+    r.add_argument("--worst", type=int, default=4, help="worst runs whose trajectories are simulated again and "
+                                                        "plotted (default: 4; 0: none)")
+    r.add_argument("--ssp", help="system file for those runs (default: the one the sweep used)")
+    r.set_defaults(run=report)
+    b = sub.add_parser("build", help="build both FMUs, the system archive and the container FMU")
+    b.add_argument("--out", type=Path, default=LOCAL_DIST, help=f"output folder (default: ./{LOCAL_DIST})")
+    b.add_argument("--vehicle", default=DEFAULT_VEHICLE,
+                   help=f"vehicle giving the default parameters (default: {DEFAULT_VEHICLE})")
+    b.add_argument("--for-native-hosts", action="store_true",
+                   help="patch the FMU binaries so that hosts that are not Python programs (e.g. ecos) load "
+                        "them without LD_PRELOAD; needs cc and patchelf, and ties the FMUs to this Python")
+    b.add_argument("--ssp-folder", type=Path,
+                   help="also write the SSD and the parameter sets (the archive's contents but the FMUs) here")
+    b.set_defaults(run=build)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except QuadfmuError as error:
+        print(f"quadfmu: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as error:  # a file the user named cannot be read or written
+        print(f"quadfmu: {error.strerror or error}: {error.filename or ''}".rstrip(": "), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("quadfmu: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,7 @@
+"""The engine: the master, the one loop that steps the system (sequential or Jacobi, reset, record)."""
+
+from .master import MAX_STEPS, ORDERS, Master, RunOutcome, SimulationError, StepGrid, step_grid
+from .recorders import ArrayRecorder, CsvRecorder, Recorder, ResultFileError, read_results
+
+__all__ = ["ArrayRecorder", "CsvRecorder", "MAX_STEPS", "ORDERS", "Master", "Recorder", "ResultFileError", "RunOutcome",
+           "SimulationError", "StepGrid", "read_results", "step_grid"]

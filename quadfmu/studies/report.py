@@ -1,0 +1,361 @@
+"""``quadfmu report TABLE``: a short HTML or Markdown report of a sweep table, with plots.
+
+The report holds: counts and success rate (overall and per value of the first
+categorical swept column, e.g. the law), the failure reasons, quantiles of the
+metrics, and four figures: the distributions of the errors and of the
+settling time; the success rate against each swept parameter (numeric
+parameters in equal-width bins); the final error against each swept
+parameter; and the trajectories of the worst runs, simulated again in this
+process from the SPEC the table records next to it (``TABLE.spec.json``).
+The output's suffix picks the format (``.html`` or ``.md``); the PNGs go to a
+folder next to it.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .cases import prepare
+from .runner import WarmSystem, simulate_case
+from .spec import ID_COLUMNS, METRICS, SpecError, parse_spec
+from .table import read_table, sidecar
+
+__all__ = ["write_report"]
+
+DPI = 80
+MAX_GROUPS = 6
+
+
+def _swept(columns: list[str]) -> list[str]:
+    return [c for c in columns if c not in ID_COLUMNS and c not in METRICS]
+
+
+def _numeric(values) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def _array(rows, name) -> np.ndarray:
+    return np.array([float(r[name]) if isinstance(r[name], (int, float)) else math.nan for r in rows], dtype=float)
+
+
+def _group_column(rows, swept) -> str | None:
+    """The first swept column with a few distinct values: the runs are compared across its values."""
+    for name in swept:
+        values = {r[name] for r in rows}
+        if 1 < len(values) <= MAX_GROUPS:
+            return name
+    return None
+
+
+def _groups(rows, column):
+    if column is None:
+        return [("all runs", rows)]
+    values = sorted({r[column] for r in rows}, key=lambda v: (str(type(v)), v))
+    return [(f"{column} = {v}", [r for r in rows if r[column] == v]) for v in values]
+
+
+def _rank_worst(rows):
+    """Failures first (largest error first), then the successful runs with the largest final error."""
+    def key(r):
+        final = r["final_position_error"] if isinstance(r["final_position_error"], float) else math.nan
+        biggest = r["max_position_error"] if isinstance(r["max_position_error"], float) else math.nan
+        return (bool(r["success"]), -(final if math.isfinite(final) else math.inf),
+                -(biggest if math.isfinite(biggest) else math.inf))
+    return sorted(rows, key=key)
+
+
+def _quantiles(values: np.ndarray) -> str:
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return "-"
+    q = np.quantile(finite, [0.5, 0.9, 1.0])
+    return " / ".join(f"{x:.3g}" for x in q)
+
+
+def _fig():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _plot_errors(rows, groups, path: Path):
+    plt = _fig()
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6))
+    panels = [("rms_position_error", "RMS position error [m]", True),
+              ("max_position_error", "max position error [m]", True),
+              ("final_position_error", "final position error [m]", True),
+              ("settling_time", "settling time [s] (settled runs)", False)]
+    for ax, (name, label, log) in zip(axes.flat, panels):
+        every = _array(rows, name)
+        finite = every[np.isfinite(every) & ((every > 0) if log else True)]
+        if finite.size == 0:
+            ax.text(0.5, 0.5, f"{label}:\nno run has one" if name != "settling_time" else
+                    "settling time: no run settled\nto the SPEC's settle_tolerance", ha="center", va="center",
+                    transform=ax.transAxes, fontsize="small")
+            ax.set_axis_off()
+            continue
+        lo, hi = float(finite.min()), float(finite.max())
+        if log:
+            from matplotlib.ticker import NullFormatter
+
+            bins = np.geomspace(lo, hi * 1.0001 if hi > lo else lo * 10, 25)
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        else:
+            bins = np.linspace(lo, hi if hi > lo else lo + 1.0, 25)
+        for label_g, members in groups:
+            x = _array(members, name)
+            x = x[np.isfinite(x) & ((x > 0) if log else True)]
+            ax.hist(x, bins=bins, alpha=0.6, label=label_g)
+        if name == "settling_time":
+            unsettled = int(np.sum(~np.isfinite(every)))
+            label = f"{label}; {unsettled} of {len(rows)} never settled"
+        ax.set_xlabel(label, fontsize="small")
+        ax.set_ylabel("runs", fontsize="small")
+        ax.grid(True, alpha=0.3)
+    axes.flat[0].legend(fontsize="x-small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def _bins(values: np.ndarray, n: int = 6):
+    lo, hi = float(np.min(values)), float(np.max(values))
+    if hi <= lo:
+        hi = lo + 1.0
+    edges = np.linspace(lo, hi, n + 1)
+    return edges, np.clip(np.searchsorted(edges, values, side="right") - 1, 0, n - 1)
+
+
+def _plot_against(rows, groups, swept, path: Path, what: str):
+    """One panel per swept column: success rate (what = 'success') or final error (what = 'final')."""
+    plt = _fig()
+    from matplotlib.ticker import MaxNLocator
+
+    n = len(swept)
+    cols = min(3, n)
+    nrows = math.ceil(n / cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(3.6 * cols, 2.9 * nrows), squeeze=False)
+    for ax, name in zip(axes.flat, swept):
+        values = [r[name] for r in rows]
+        numeric = _numeric(values) and len(set(values)) > 8
+        for k, (label, members) in enumerate(groups):
+            if what == "success":
+                ok = np.array([bool(r["success"]) for r in members], dtype=float)
+                if numeric:
+                    x = np.array([float(r[name]) for r in members])
+                    edges, index = _bins(np.array([float(v) for v in values]))
+                    index = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+                    centers = 0.5 * (edges[1:] + edges[:-1])
+                    rate = [ok[index == b].mean() if np.any(index == b) else np.nan for b in range(len(centers))]
+                    ax.plot(centers, rate, "o-", label=label, color=f"C{k}")
+                else:
+                    levels = sorted(set(values), key=lambda v: (str(type(v)), v))
+                    rate = [ok[[r[name] == v for r in members]].mean() if any(r[name] == v for r in members)
+                            else np.nan for v in levels]
+                    positions = np.arange(len(levels)) + (k - (len(groups) - 1) / 2) * 0.8 / max(len(groups), 1)
+                    ax.bar(positions, rate, width=0.8 / max(len(groups), 1), label=label, color=f"C{k}")
+                    ax.set_xticks(np.arange(len(levels)), [f"{v:.3g}" if isinstance(v, float) else str(v)
+                                                           for v in levels], fontsize="x-small")
+                ax.set_ylim(-0.05, 1.05)
+                ax.set_ylabel("success rate", fontsize="small")
+            else:
+                y = _array(members, "final_position_error")
+                y = np.where(np.isfinite(y), np.maximum(y, 1e-9), np.nan)
+                if numeric or _numeric(values):
+                    x = np.array([float(r[name]) for r in members])
+                else:
+                    levels = sorted(set(values), key=lambda v: (str(type(v)), v))
+                    x = np.array([levels.index(r[name]) for r in members], dtype=float)
+                    ax.set_xticks(np.arange(len(levels)), [str(v) for v in levels], fontsize="x-small")
+                ok = np.array([bool(r["success"]) for r in members])
+                ax.scatter(x[ok], y[ok], s=10, color=f"C{k}", label=label)
+                ax.scatter(x[~ok], y[~ok], s=14, color=f"C{k}", marker="x")
+                ax.set_yscale("log")
+                ax.set_ylabel("final error [m]", fontsize="small")
+        ax.set_xlabel(name, fontsize="small")
+        ax.tick_params(labelsize="x-small")
+        if numeric if what == "success" else _numeric(values):
+            ax.xaxis.set_major_locator(MaxNLocator(5))
+        ax.grid(True, alpha=0.3)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize="x-small")
+    if what != "success":
+        fig.suptitle("final position error (x: failed run)", fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def _plot_worst(traces, path: Path):
+    plt = _fig()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    for k, (label, columns) in enumerate(traces):
+        t = columns["time"]
+        e = np.sqrt(sum(columns[f"controller.position_error[{i}]"] ** 2 for i in (1, 2, 3)))
+        V = columns["controller.lyapunov"]
+        axes[0].semilogy(t, np.maximum(e, 1e-9), color=f"C{k}", label=label)
+        if V[0] > 0:
+            axes[1].semilogy(t, np.maximum(V / V[0], 1e-16), color=f"C{k}")
+        axes[2].plot(columns["plant.position[1]"], columns["plant.position[3]"], color=f"C{k}")
+        axes[2].plot(columns["plant.position[1]"][:1], columns["plant.position[3]"][:1], "o", color=f"C{k}", ms=4)
+    axes[0].set_ylabel("|position error| [m]", fontsize="small")
+    axes[1].set_ylabel("V / V(0)", fontsize="small")
+    axes[2].set_xlabel("x [m]", fontsize="small")
+    axes[2].set_ylabel("z [m]", fontsize="small")
+    axes[2].set_title("path in the x-z plane (o: start)", fontsize="small")
+    for ax in axes[:2]:
+        ax.set_xlabel("t [s]", fontsize="small")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize="x-small")
+    axes[0].legend(fontsize="x-small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def _resimulate(table: Path, runs, ssp):
+    """(label, columns) of each run, simulated again from the SPEC recorded next to the table; or a note why not."""
+    meta_path = sidecar(table)
+    if not meta_path.exists():
+        return [], f"{meta_path.name} is missing: the worst runs cannot be simulated again"
+    meta = json.loads(meta_path.read_text())
+    ssp_path = Path(ssp) if ssp else (table.parent / meta["ssp"])
+    if not ssp_path.exists():
+        return [], f"the system {ssp_path} is missing: the worst runs were not simulated again (give --ssp)"
+    spec = parse_spec(meta["spec"], Path(meta.get("spec_path", table)), ssp=ssp_path)
+    prepared = prepare(spec, ssp_path)
+    system = WarmSystem(ssp_path)
+    traces = []
+    try:
+        for row in runs:
+            columns, _ = simulate_case(prepared, int(row["run"]), system)
+            if columns and len(columns["time"]) > 1:
+                traces.append((f"run {row['run']}", columns))
+    finally:
+        system.close()
+    return traces, None
+
+
+def _short(text: str, limit: int = 160) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _fmt(x) -> str:
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, float):
+        return "-" if not math.isfinite(x) else f"{x:.4g}"
+    return str(x)
+
+
+def write_report(table, output=None, *, worst: int = 4, ssp=None) -> Path:
+    """Write the report; return its path. SpecError (one line) if the table cannot be read."""
+    table = Path(table)
+    if not table.exists():
+        raise SpecError(f"no table at {table}")
+    columns, rows = read_table(table)
+    if not rows:
+        raise SpecError(f"{table} has no finished run")
+    rows.sort(key=lambda r: r["run"])
+    out = Path(output) if output else table.with_name(table.stem + "_report.html")
+    fmt = out.suffix.lower()
+    if fmt not in (".html", ".md"):
+        raise SpecError(f"{out}: the report is a .html or .md file")
+    figures = out.with_name(out.stem + "_files")
+    figures.mkdir(parents=True, exist_ok=True)
+    swept = _swept(columns)
+    group = _group_column(rows, swept)
+    groups = _groups(rows, group)
+
+    images = []
+    _plot_errors(rows, groups, figures / "errors.png")
+    images.append(("Error distributions", "errors.png"))
+    against = [c for c in swept if c != group]  # the group's own values are the lines of every panel
+    if against:
+        _plot_against(rows, groups, against, figures / "success.png", "success")
+        images.append(("Success rate against each swept parameter", "success.png"))
+        _plot_against(rows, groups, against, figures / "final_error.png", "final")
+        images.append(("Final position error against each swept parameter", "final_error.png"))
+    ranked = _rank_worst(rows)
+    note = None
+    if worst > 0:
+        traces, note = _resimulate(table, ranked[:worst], ssp)
+        if traces:
+            _plot_worst(traces, figures / "worst.png")
+            images.append((f"Trajectories of the {len(traces)} worst runs (simulated again)", "worst.png"))
+
+    n = len(rows)
+    ok = sum(bool(r["success"]) for r in rows)
+    lines_summary = [f"{n} runs, {ok} succeeded ({100.0 * ok / n:.1f} %), {n - ok} failed."]
+    if note:
+        lines_summary.append(note + ".")
+    reasons: dict[str, int] = {}
+    for r in rows:
+        if not r["success"]:
+            head = str(r["reason"]).split(":")[0].split(" at t =")[0] or "unknown"
+            reasons[head] = reasons.get(head, 0) + 1
+
+    stats_header = ["group", "runs", "success", "RMS error [m]", "max error [m]", "final error [m]",
+                    "settled to tol.", "settling time [s]", "max thrust", "max torque", "V non-increasing"]
+    stats = []
+    for label, members in groups:
+        m = len(members)
+        settled = np.isfinite(_array(members, "settling_time"))
+        stats.append([label, str(m), f"{100.0 * sum(bool(r['success']) for r in members) / m:.0f} %",
+                      _quantiles(_array(members, "rms_position_error")),
+                      _quantiles(_array(members, "max_position_error")),
+                      _quantiles(_array(members, "final_position_error")),
+                      f"{100.0 * settled.mean():.0f} %",
+                      _quantiles(_array(members, "settling_time")),
+                      _quantiles(_array(members, "max_thrust")), _quantiles(_array(members, "max_torque")),
+                      f"{100.0 * np.mean([bool(r['lyapunov_monotone']) for r in members]):.0f} %"])
+    worst_header = ["run"] + swept + ["success", "reason", "final error [m]", "max error [m]"]
+    worst_rows = [[str(r["run"])] + [_fmt(r[c]) for c in swept]
+                  + [_fmt(bool(r["success"])), _short(str(r["reason"])) or "-", _fmt(r["final_position_error"]),
+                     _fmt(r["max_position_error"])] for r in ranked[:max(worst, 5)]]
+    title = f"Sweep report: {table.name}"
+    quantile_note = "Metric cells: median / 90th percentile / maximum over the runs (finite values)."
+    rel = figures.name
+
+    if fmt == ".md":
+        def md_table(header, body):
+            return "\n".join(["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+                             + ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in body])
+        parts = [f"# {title}", "", *lines_summary, ""]
+        if reasons:
+            parts += ["Failures by reason: " + ", ".join(f"{k} ({v})" for k, v in sorted(reasons.items())) + ".", ""]
+        parts += ["## Metrics", "", quantile_note, "", md_table(stats_header, stats), ""]
+        for caption, name in images:
+            parts += [f"## {caption}", "", f"![{caption}]({rel}/{name})", ""]
+        parts += ["## Worst runs", "", md_table(worst_header, worst_rows), ""]
+        out.write_text("\n".join(parts))
+    else:
+        def html_table(header, body):
+            head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+            cells = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in body)
+            return f"<table><thead><tr>{head}</tr></thead><tbody>{cells}</tbody></table>"
+        parts = ["<!DOCTYPE html>", "<html><head><meta charset='utf-8'>", f"<title>{html.escape(title)}</title>",
+                 "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto}"
+                 "table{border-collapse:collapse;font-size:0.85em}td,th{border:1px solid #ccc;padding:2px 6px}"
+                 "img{max-width:100%}</style>", "</head><body>", f"<h1>{html.escape(title)}</h1>"]
+        parts += [f"<p>{html.escape(line)}</p>" for line in lines_summary]
+        if reasons:
+            parts.append("<p>Failures by reason: " + html.escape(", ".join(f"{k} ({v})" for k, v in
+                                                                         sorted(reasons.items()))) + ".</p>")
+        parts += ["<h2>Metrics</h2>", f"<p>{quantile_note}</p>", html_table(stats_header, stats)]
+        for caption, name in images:
+            parts += [f"<h2>{html.escape(caption)}</h2>", f"<img src='{rel}/{name}' alt='{html.escape(caption)}'>"]
+        parts += ["<h2>Worst runs</h2>", html_table(worst_header, worst_rows), "</body></html>"]
+        out.write_text("\n".join(parts) + "\n")
+    return out

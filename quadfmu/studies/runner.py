@@ -1,0 +1,302 @@
+"""Parameter sweeps of the closed loop on dask.distributed: ``quadfmu sweep SPEC``.
+
+A SPEC (TOML) names the system, the scenario, fixed values, grid axes and
+random distributions over component parameters; every run is one
+co-simulation of the SSP's components, stepped as ``quadfmu simulate`` steps
+them (same initialization, Gauss-Seidel in the SSD's order, same recording),
+and yields one row of metrics. Rows are appended to a CSV table, and flushed,
+as they arrive, so a sweep that is killed keeps its finished runs and
+``--resume`` runs only the missing ones.
+
+The SPEC is described in :mod:`.spec`, the values of each run in
+:mod:`.cases`, the table in :mod:`.table`, the metrics in :mod:`.metrics`.
+
+Workers
+-------
+Each worker process keeps one :class:`WarmSystem` (a :class:`~quadfmu.engine.Master` kept warm) per SSP (keyed by the
+archive's SHA-256; the archive itself is scattered to the workers once, so a
+remote worker needs no shared file system): the FMUs are loaded and
+instantiated on a worker's first run, and every later run resets them
+(``fmi2Reset``), sets its parameters and initializes again. Threads of one
+worker process take turns on the instances (the FMUs run Python code, so
+extra threads would not run faster): start external workers with
+``--nthreads 1`` and one process per core.
+"""
+
+from __future__ import annotations
+
+import atexit
+import hashlib
+import itertools
+import math
+import os
+import shutil
+import signal
+import tempfile
+import threading
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..engine import ArrayRecorder, Master, SimulationError
+from ..system import read_system, unpack
+from ..system.names import vector
+from .cases import CONTROLLER, PLANT, Prepared, prepare
+from .metrics import outcome_row
+from .spec import SpecError, load_spec
+from .table import ResultTable
+from .wind import WIND_DEFAULTS, gust_forces
+
+__all__ = ["RECORDED", "SspPayload", "SweepResult", "WarmSystem", "run_case", "run_sweep", "simulate_case"]
+
+# The columns the metrics and the report need, not every output.
+RECORDED = ([f"{CONTROLLER}.{n}" for n in vector("position_error") + ["lyapunov", "thrust", "thrust_bound"]
+             + vector("torque") + vector("position_reference")] + [f"{PLANT}.{n}" for n in vector("position")])
+_WIND_INPUTS = [f"{PLANT}.{n}" for n in vector("disturbance_force")]
+
+
+@dataclass
+class SspPayload:
+    """The SSP archive's bytes, sent once to every worker; ``key`` is their SHA-256."""
+
+    key: str
+    data: bytes
+
+    @classmethod
+    def of(cls, path: Path) -> "SspPayload":
+        data = Path(path).read_bytes()
+        return cls(hashlib.sha256(data).hexdigest(), data)
+
+
+class WarmSystem:
+    """The components of one SSP, instantiated once by a :class:`~quadfmu.engine.Master` and run again and again."""
+
+    def __init__(self, ssp: Path | SspPayload):
+        self._tmp = tempfile.mkdtemp(prefix="quadfmu_runner_")
+        atexit.register(shutil.rmtree, self._tmp, True)
+        if isinstance(ssp, SspPayload):
+            path = Path(self._tmp) / "system.ssp"
+            path.write_bytes(ssp.data)
+            ssp = path
+        system = read_system(Path(ssp))
+        _, fmus = unpack(system, Path(ssp), Path(self._tmp) / "system")
+        self.master = Master(system, fmus)
+
+    def run(self, parameters: dict, *, start: float, stop: float, step: float, output_interval: float,
+            wind: dict | None = None, gust_seed=0, divergence: float = math.inf):
+        """(columns as name -> array, failure reason or None). Parameters are component-qualified."""
+        wind = wind or WIND_DEFAULTS
+        inputs = None
+        std = [wind.get(f"gust_std[{k}]", 0.0) for k in (1, 2, 3)]
+        if any(s > 0 for s in std):
+            n_steps = round((stop - start) / step)
+            gusts = gust_forces(std, wind.get("gust_time_constant", 1.0), step, n_steps, gust_seed)
+            inputs = {name: gusts[:, k] + float(parameters.get(name, 0.0)) for k, name in enumerate(_WIND_INPUTS)}
+            parameters = {name: value for name, value in parameters.items() if name not in inputs}
+        recorder = ArrayRecorder()
+        errors = [RECORDED.index(f"{CONTROLLER}.{n}") + 1 for n in vector("position_error")]
+
+        def diverged(row):
+            e = math.sqrt(sum(row[k] * row[k] for k in errors))
+            if not math.isfinite(e) or e > divergence:
+                return f"diverged: position error {e:.4g} m exceeds {divergence:g} m at t = {row[0]:g} s"
+            return None
+
+        try:
+            outcome = self.master.run(parameters, stop_time=stop, step=step, start_time=start,
+                                      output_interval=output_interval, record=RECORDED, recorders=[recorder],
+                                      inputs=inputs, watch=diverged)
+            reason = outcome.reason
+        except SimulationError as error:
+            message = str(error)
+            reason = message if message.startswith("initialization failed") else f"step failed: {message}"
+        columns = {name: recorder.column(name) for name in recorder.columns} if recorder.rows else {}
+        return columns, reason
+
+    def close(self):
+        self.master.free()
+
+
+# ============================================================================================ workers
+
+_SYSTEMS: dict[str, WarmSystem] = {}
+_SYSTEMS_LOCK = threading.Lock()
+
+
+def _warm_system(payload: SspPayload) -> WarmSystem:
+    system = _SYSTEMS.get(payload.key)
+    if system is None:
+        system = _SYSTEMS[payload.key] = WarmSystem(payload)
+    return system
+
+
+def run_case(payload: SspPayload, case: dict, settings: dict) -> dict:
+    """One run on a worker: its table row. Never raises for a failing run: the row says why."""
+    began = time.perf_counter()
+    with _SYSTEMS_LOCK:
+        try:
+            system = _warm_system(payload)
+            began = time.perf_counter()  # the FMUs' first load is the sweep's cost, not the run's
+            columns, reason = system.run(case["parameters"], start=settings["start"], stop=settings["stop"],
+                                         step=settings["step"], output_interval=settings["output_interval"],
+                                         wind=case["wind"], gust_seed=case["gust_seed"],
+                                         divergence=settings["criteria"]["divergence"])
+        except Exception as error:  # noqa: BLE001 - a worker returns a row, whatever went wrong in the run
+            columns, reason = {}, f"{type(error).__name__}: {error}"
+        wall_time = time.perf_counter() - began
+    row = {"run": case["run"], "sample": case["sample"], "point": case["point"], **case["labels"]}
+    row.update(outcome_row(columns, " ".join(reason.split()) if reason else None, settings))
+    row["wall_time"] = wall_time
+    return row
+
+
+def simulate_case(prepared: Prepared, run: int, system: WarmSystem | None = None):
+    """Run ``run`` of a prepared SPEC in this process: (columns, reason)."""
+    case = prepared.case(run)
+    settings = prepared.settings()
+    system = system or WarmSystem(prepared.ssp)
+    return system.run(case["parameters"], start=settings["start"], stop=settings["stop"], step=settings["step"],
+                      output_interval=settings["output_interval"], wind=case["wind"], gust_seed=case["gust_seed"],
+                      divergence=settings["criteria"]["divergence"])
+
+
+# ============================================================================================ the sweep
+
+
+@dataclass
+class SweepResult:
+    table: Path
+    total: int
+    skipped: int  # already in the table (--resume)
+    ran: int
+    failed: int
+    elapsed: float  # s, from the first submission to the last row
+    startup: float  # s, to get the cluster and its workers
+    workers: int
+
+
+def _client(scheduler: str | None, workers: int | None, timeout: float):
+    import logging
+
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=f"{timeout}s")
+        except (OSError, TimeoutError) as error:
+            raise SpecError(f"cannot reach the scheduler {scheduler}: {' '.join(str(error).split())}") from None
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except (TimeoutError, OSError):
+            client.close()
+            raise SpecError(f"the scheduler {scheduler} has no worker (waited {timeout:g} s)") from None
+        return client, None
+    import dask
+
+    n = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    # The workers' statistical profiler samples every thread's stack every 10 ms: of no use here.
+    # The worker processes start with SIGINT ignored (inherited): Ctrl-C reaches the whole process
+    # group, and it is this process that stops the sweep and closes the cluster.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if threading.current_thread() is \
+        threading.main_thread() else None
+    try:
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    try:
+        client = Client(cluster, timeout=f"{timeout}s")
+    except Exception:
+        cluster.close()
+        raise
+    return client, cluster
+
+
+def run_sweep(spec_path, table=None, *, ssp=None, scheduler: str | None = None, workers: int | None = None,
+              resume: bool = False, overwrite: bool = False, progress: bool | None = None,
+              timeout: float = 60.0) -> SweepResult:
+    """Run every run of the SPEC not yet in the table; SpecError for a bad SPEC before any run.
+
+    ``ssp`` is the system; without it, the one the SPEC names. Runs are submitted a few per worker at a
+    time, as earlier ones finish, so a SPEC of a million runs costs no more memory than one of ten.
+    """
+    from dask.distributed import as_completed
+
+    if workers is not None and workers < 1:
+        raise SpecError(f"--workers {workers} must be at least 1")
+    spec = load_spec(spec_path)
+    if ssp is None and spec.ssp is None:
+        raise SpecError(f"{spec_path}: no system: give [sweep] ssp or an SSP file")
+    ssp_path = Path(ssp if ssp is not None else spec.ssp)
+    if not ssp_path.exists():
+        raise SpecError(f"no SSP file at {ssp_path}")
+    prepared = prepare(spec, ssp_path)
+    table = Path(table) if table else (spec.output or Path("results") / f"{Path(spec_path).stem}.csv")
+    if table.suffix.lower() != ".csv":
+        raise SpecError(f"{table}: the table is a .csv file")
+    out = ResultTable(table, spec.columns(), spec, ssp_path, resume=resume, overwrite=overwrite)
+    skipped = len(out.done)
+    pending = (run for run in range(spec.total_runs) if run not in out.done)
+    result = SweepResult(table, spec.total_runs, skipped, 0, 0, 0.0, 0.0, 0)
+    if skipped == spec.total_runs:
+        out.close()
+        return result
+    bar = tqdm(total=spec.total_runs, initial=skipped, unit="run", desc="sweep", dynamic_ncols=True,
+               disable=not (progress if progress is not None else os.isatty(2)))
+    began = time.perf_counter()
+    client = cluster = None
+    in_flight: dict = {}
+    try:
+        client, cluster = _client(scheduler, workers, timeout)
+        result.workers = len(client.nthreads())
+        result.startup = time.perf_counter() - began
+        began = time.perf_counter()
+        payload = client.scatter(SspPayload.of(ssp_path), broadcast=True)
+        settings = prepared.settings()
+        token = uuid.uuid4().hex[:8]
+
+        def submit(run: int):
+            future = client.submit(run_case, payload, prepared.case(run), settings,
+                                   key=f"quadfmu-run-{run}-{token}", pure=False, retries=0)
+            in_flight[future.key] = (run, future)
+            return future
+
+        window = max(4 * result.workers, 8)
+        queue = as_completed([submit(run) for run in itertools.islice(pending, window)])
+        for future in queue:
+            run, _ = in_flight.pop(future.key)
+            try:
+                row = future.result()
+            except Exception as error:  # noqa: BLE001 - e.g. a worker that died: the row says so
+                case = prepared.case(run)
+                row = {"run": run, "sample": case["sample"], "point": case["point"], **case["labels"],
+                       **outcome_row({}, f"worker failed: {type(error).__name__}: {' '.join(str(error).split())}",
+                                     settings), "wall_time": math.nan}
+            future.release()
+            out.write(row)
+            result.ran += 1
+            result.failed += 0 if row["success"] else 1
+            bar.update(1)
+            bar.set_postfix(failed=result.failed, refresh=False)
+            following = next(pending, None)
+            if following is not None:
+                queue.add(submit(following))
+        result.elapsed = time.perf_counter() - began
+    finally:
+        bar.close()
+        out.close()
+        if client is not None:
+            if in_flight:
+                try:
+                    client.cancel([future for _, future in in_flight.values()])
+                except Exception:  # noqa: BLE001 - the cluster may already be gone; it is closed next
+                    pass
+            client.close(timeout=10)
+        if cluster is not None:
+            cluster.close(timeout=10)
+    return result

@@ -1,0 +1,133 @@
+"""The sweep table: one CSV row per run, appended and flushed as runs finish, read back for reports.
+
+Table
+-----
+One CSV row per run, in the order the runs finish: ``run``, ``sample``,
+``point``, one column per grid axis (a parameter axis holds the parameter's
+value, an axis of named cases the case's name) and per random parameter
+(its value in the run, after ``relative_to`` and ``unit``), then ``success``,
+``reason`` (empty on success; otherwise ``initialization failed: ...``,
+``step failed: ...`` with the FMU's message, ``diverged: ...`` or
+``not converged: ...``), the metrics over the recorded samples
+(``rms_position_error``, ``max_position_error``, ``final_position_error``
+in m; ``settling_time``, s from the start after which the error stays
+within ``settle_tolerance``, NaN if it ends outside; ``max_thrust``;
+``thrust_bound``, the controller's design bound; ``max_torque``, the
+largest |torque[k]| over k and t; ``lyapunov_monotone``, V never increased
+beyond 1e-9 of its largest value; ``lyapunov_ratio``, V(end)/V(0);
+``simulated_time``), and ``wall_time``, the seconds the worker spent on the
+run (reset, parameters, initialization, steps). These are the numbers
+:func:`quadfmu.studies.metrics.summarize` gives for the same run under
+``quadfmu simulate``. ``TABLE.spec.json`` next to the table records the
+SPEC, for ``--resume`` (which refuses a table made by another SPEC) and for
+the report.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .spec import ID_COLUMNS, Spec, SpecError
+
+__all__ = ["ResultTable", "read_table", "sidecar"]
+
+
+def _format(x) -> str:
+    if isinstance(x, bool):
+        return "True" if x else "False"
+    if isinstance(x, float):
+        return repr(x)
+    if isinstance(x, (np.floating, np.integer)):
+        return repr(x.item())
+    return "" if x is None else str(x)
+
+
+def _parse(text: str):
+    if text in ("True", "False"):
+        return text == "True"
+    for convert in (int, float):
+        try:
+            return convert(text)
+        except ValueError:
+            pass
+    return text
+
+
+def read_table(path) -> tuple[list[str], list[dict]]:
+    """(columns, rows) of a sweep table; rows cut short (a killed sweep's last line) are left out."""
+    path = Path(path)
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if not header or header[: len(ID_COLUMNS)] != list(ID_COLUMNS):
+            raise SpecError(f"{path} is not a sweep table (its first columns are not {', '.join(ID_COLUMNS)})")
+        rows = []
+        for fields in reader:
+            if len(fields) != len(header) or not fields[0].isdigit():
+                continue
+            rows.append({name: _parse(x) for name, x in zip(header, fields)})
+    return header, rows
+
+
+def sidecar(table: Path) -> Path:
+    """The file next to a table that records the SPEC it was made from."""
+    table = Path(table)
+    return table.with_name(table.stem + ".spec.json")
+
+
+class ResultTable:
+    """A CSV table the rows are appended to, flushed row by row."""
+
+    def __init__(self, path: Path, columns: list, spec: Spec, ssp: Path, *, resume: bool, overwrite: bool):
+        self.path = path
+        self.done: set = set()
+        meta = sidecar(path)
+        if path.exists() and not (resume or overwrite):
+            raise SpecError(f"{path} exists: pass --resume to add the missing runs or --overwrite to start again")
+        if path.exists() and resume:
+            header, rows = read_table(path)
+            if header != columns:
+                raise SpecError(f"{path} has other columns than this SPEC's runs: it was made by another SPEC")
+            if meta.exists():
+                digest = json.loads(meta.read_text()).get("digest")
+                if digest != spec.digest:
+                    raise SpecError(f"{path} was made by another SPEC (digest {digest}, this one {spec.digest}); "
+                                    "use --overwrite to start again")
+            unique = {}
+            for row in rows:
+                unique.setdefault(row["run"], row)
+            self.done = set(unique)
+            # rewrite without a cut-short last line, then append
+            tmp = path.with_name(path.name + ".tmp")
+            with tmp.open("w", newline="") as f:
+                writer = csv.writer(f)
+                writer.writerow(columns)
+                for row in unique.values():
+                    writer.writerow([_format(row[c]) for c in columns])
+            os.replace(tmp, path)
+            self._file = path.open("a", newline="")
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = path.open("w", newline="")
+            csv.writer(self._file).writerow(columns)
+        self._file.flush()
+        self._csv = csv.writer(self._file)
+        self.columns = columns
+        try:
+            relative = os.path.relpath(Path(ssp).resolve(), path.parent.resolve())
+        except ValueError:
+            relative = str(Path(ssp).resolve())
+        meta.write_text(json.dumps({"spec": spec.raw, "spec_path": str(spec.path), "ssp": relative,
+                                    "digest": spec.digest}, indent=1, default=str) + "\n")
+
+    def write(self, row: dict):
+        self._csv.writerow([_format(row.get(c)) for c in self.columns])
+        self._file.flush()
+
+    def close(self):
+        self._file.close()

@@ -1,0 +1,35 @@
+"""An SSP archive opened for a run: read, its files unpacked into a private temporary folder, removed after."""
+
+from __future__ import annotations
+
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator, NamedTuple
+
+from .parameter_sets import resolve_parameter_sets
+from .ssp import System, read_system, unpack
+
+__all__ = ["SystemFiles", "open_system"]
+
+
+class SystemFiles(NamedTuple):
+    path: Path  # the .ssp (or .ssd, or folder) read
+    system: System
+    root: Path  # the folder holding the system's files
+    fmus: dict[str, Path]  # component -> FMU file
+
+    def parameters(self, sets=None, overrides=None) -> dict:
+        """'component.variable' -> value: the named sets (default: those the SSD binds), then ``overrides``."""
+        values = resolve_parameter_sets(sets, self.root, self.system, self.fmus)
+        values.update(overrides or {})
+        return values
+
+
+@contextmanager
+def open_system(path) -> Iterator[SystemFiles]:
+    path = Path(path)
+    system = read_system(path)
+    with tempfile.TemporaryDirectory(prefix="quadfmu_system_") as tmp:
+        root, fmus = unpack(system, path, tmp)
+        yield SystemFiles(path, system, root, fmus)

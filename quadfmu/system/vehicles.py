@@ -1,0 +1,80 @@
+"""Vehicle parameter files, package data in ``quadfmu/system/data/vehicles/``: the one source of vehicle data.
+
+A file has a ``[vehicle]`` table (mass, inertia, k_T, gravity: shared by both
+FMUs), a ``[controller]`` table (gains and reference) and a ``[plant]`` table
+(limits, actuators, initial conditions). Values derived from others are
+computed here, not typed: the controller's ``thrust_limit`` is what the four
+rotors of the ``[plant]`` table give at full speed, 4 k_f w_max² / k_T.
+
+``fmu_parameters`` flattens a table into FMU variable names: a vector
+``x = [a, b, c]`` becomes ``x[1]``, ``x[2]``, ``x[3]``, a matrix ``M``
+becomes ``M[i,j]``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+
+from ..errors import QuadfmuError
+
+__all__ = ["DEFAULT_VEHICLE", "DataError", "fmu_parameters", "load_vehicle", "rotor_thrust_limit",
+           "vehicle_names"]
+
+DEFAULT_VEHICLE = "quadrotor_1kg"
+_TABLES = ("vehicle", "controller", "plant")
+
+
+class DataError(QuadfmuError):
+    """A vehicle or scenario that does not exist, or whose data are incomplete."""
+
+
+def _folder():
+    return resources.files(__package__).joinpath("data", "vehicles")
+
+
+def vehicle_names() -> list[str]:
+    return sorted(entry.name[:-5] for entry in _folder().iterdir() if entry.name.endswith(".toml"))
+
+
+def rotor_thrust_limit(data: dict) -> float:
+    """Largest thrust T the rotors give, in the units of the thrust input: 4 k_f w_max² / k_T."""
+    plant = data["plant"]
+    return 4.0 * plant["rotor_thrust_coefficient"] * plant["rotor_speed_max"] ** 2 / data["vehicle"]["k_T"]
+
+
+def load_vehicle(name: str = DEFAULT_VEHICLE) -> dict:
+    """The vehicle's tables, with the derived values filled in."""
+    entry = _folder().joinpath(f"{name}.toml")
+    if not entry.is_file():
+        raise DataError(f"no vehicle {name!r} (known: {', '.join(vehicle_names())})")
+    data = tomllib.loads(entry.read_text(encoding="utf-8"))
+    for table in _TABLES:
+        if table not in data:
+            raise DataError(f"vehicle {name!r}: missing [{table}] table")
+    if "thrust_limit" in data["controller"]:
+        raise DataError(f"vehicle {name!r}: [controller] thrust_limit is derived from the rotor data; "
+                           "remove it from the file")
+    data["controller"]["thrust_limit"] = rotor_thrust_limit(data)
+    return data
+
+
+def _flatten(name: str, value, out: dict) -> None:
+    if isinstance(value, list) and value and isinstance(value[0], list):
+        for i, row in enumerate(value, 1):
+            for j, x in enumerate(row, 1):
+                out[f"{name}[{i},{j}]"] = x
+    elif isinstance(value, list):
+        for i, x in enumerate(value, 1):
+            out[f"{name}[{i}]"] = x
+    else:
+        out[name] = value
+
+
+def fmu_parameters(data: dict, component: str) -> dict:
+    """FMU parameter name -> value for ``component`` ('controller' or 'plant'), vehicle data included."""
+    out: dict = {}
+    for table in ("vehicle", component):
+        for name, value in data[table].items():
+            _flatten(name, value, out)
+    return out

@@ -1,0 +1,38 @@
+"""Helpers the tests share: the pair flown through the product's one engine, and vehicle parameters."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadfmu.engine import ArrayRecorder, Master
+from quadfmu.system import closed_loop_system, fmu_parameters, load_vehicle
+from quadfmu.system.names import XYZ, vector
+
+POSITION = vector("position")
+
+
+def vehicle_parameters(vehicle: str = "quadrotor_1kg", controller=None, plant=None) -> dict:
+    """Qualified parameters of a vehicle ('controller.mass', 'plant.position_start[1]'), with overrides."""
+    data = load_vehicle(vehicle)
+    out = {f"controller.{k}": v for k, v in (fmu_parameters(data, "controller") | (controller or {})).items()}
+    out |= {f"plant.{k}": v for k, v in (fmu_parameters(data, "plant") | (plant or {})).items()}
+    return out
+
+
+def fly(controller_fmu, plant_fmu, parameters: dict, n_steps: int, *, h: float = 0.001, order: str = "sequential",
+        record=(), output_interval: float | None = None, start_time: float = 0.0) -> dict:
+    """The pair run by the master for ``n_steps`` steps of ``h``: qualified name -> column, and 'time'.
+
+    Row n is the plant's state at t_n; the controller's outputs in row n are the command it held
+    over [t_(n-1), t_n] (row 0: the command after initialization).
+    """
+    with Master(closed_loop_system(), {"controller": controller_fmu, "plant": plant_fmu}, order=order) as master:
+        recorder = ArrayRecorder()
+        master.run(parameters, stop_time=start_time + n_steps * h, step=h, start_time=start_time,
+                   output_interval=output_interval or h, record=list(record), recorders=[recorder])
+    return {name: recorder.column(name) for name in recorder.columns}
+
+
+def positions(columns: dict, component: str = "plant") -> np.ndarray:
+    """(rows, 3) positions of a flown pair."""
+    return np.column_stack([columns[f"{component}.position[{k}]"] for k in XYZ])

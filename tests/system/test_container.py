@@ -1,0 +1,165 @@
+"""The closed-loop container FMU: its interface, fmpy's validator and CLI, and the Jacobi master it reproduces."""
+
+import json
+import math
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+from quadfmu.build.container import CONTAINER_NAME, EXPOSED_OUTPUTS, EXPOSED_PARAMETERS, build_closed_loop_fmu
+from support import fly, positions, vehicle_parameters
+
+
+H = 0.001
+STOP = 20.0
+N_STEPS = 20_000
+XYZ = (1, 2, 3)
+POSITION = [f"position[{k}]" for k in XYZ]
+# 3 m from the figure-eight's start point and tilted by 120 degrees about x
+PARAMETERS = {"trajectory": "figure8", "position_start[1]": 3.0, "position_start[3]": 1.0,
+              "euler_start[1]": math.radians(120.0)}
+
+
+def fmpy_cli(*args, cwd):
+    # Never --debug-logging: with it, the container crashes when a nested Python FMU logs.
+    return subprocess.run([sys.executable, "-m", "fmpy", *map(str, args)], cwd=cwd, capture_output=True,
+                          text=True, timeout=600)
+
+
+def read_csv(path):
+    data = np.genfromtxt(path, delimiter=",", names=True, deletechars="", dtype=float)
+    return data["time"], np.column_stack([data[name] for name in POSITION]), data
+
+
+def master_loop(controller_fmu, plant_fmu, n_steps, order, overrides=None):
+    """(time, plant positions, thrust) of the master on the container's parameters (plus ``overrides``)."""
+    parameters = vehicle_parameters()
+    for name, value in (PARAMETERS | (overrides or {})).items():
+        for component in EXPOSED_PARAMETERS[name]:
+            parameters[f"{component}.{name}"] = value
+    columns = fly(controller_fmu, plant_fmu, parameters, n_steps, h=H, order=order,
+                  record=["controller.thrust"] + [f"plant.{n}" for n in POSITION])
+    return columns["time"], positions(columns), columns["controller.thrust"]
+
+
+@pytest.fixture(scope="module")
+def closed_loop_fmu(controller_fmu, plant_fmu, tmp_path_factory):
+    return build_closed_loop_fmu(controller_fmu, plant_fmu, tmp_path_factory.mktemp("container"), PARAMETERS)
+
+
+@pytest.fixture(scope="module")
+def jacobi_positions(controller_fmu, plant_fmu):
+    return master_loop(controller_fmu, plant_fmu, N_STEPS, "jacobi")[1]
+
+
+def test_container_interface(closed_loop_fmu):
+    import fmpy
+
+    assert closed_loop_fmu.name == f"{CONTAINER_NAME}.fmu"
+    md = fmpy.read_model_description(str(closed_loop_fmu))
+    assert md.coSimulation.modelIdentifier == "container_fmu"
+    assert md.coSimulation.needsExecutionTool
+    assert (float(md.defaultExperiment.startTime), float(md.defaultExperiment.stopTime),
+            float(md.defaultExperiment.stepSize)) == (0.0, STOP, H)
+    variables = {v.name: v for v in md.modelVariables}
+    assert md.modelVariables[0].name == "time" and md.modelVariables[0].causality == "independent"
+    required_outputs = (POSITION + [f"velocity[{k}]" for k in XYZ] + [f"euler[{k}]" for k in XYZ]
+                        + ["thrust", "lyapunov", "lyapunov_decrease"] + [f"torque[{k}]" for k in XYZ]
+                        + [f"position_error[{k}]" for k in XYZ])
+    for name in required_outputs:
+        assert variables[name].causality == "output", name
+    for name in ["mass", "trajectory"] + [f"position_start[{k}]" for k in XYZ]:
+        assert variables[name].causality == "parameter", name
+    assert set(EXPOSED_OUTPUTS) <= set(variables)
+    assert variables["trajectory"].type == "String" and variables["trajectory"].start == "figure8"
+    assert float(variables["position_start[1]"].start) == 3.0
+    assert variables["position[1]"].unit == "m" and variables["thrust"].unit == "N"
+
+    configuration = json.loads(zipfile.ZipFile(closed_loop_fmu).read("resources/container.json"))
+    assert [c["name"] for c in configuration["components"]] == ["controller", "plant"]
+    assert configuration["fixedStepSize"] == H and configuration["parallelDoStep"] is False
+    # the connection types the runtime understands (fmpy 0.3.32 writes "Real")
+    assert {c["variableType"] for c in configuration["connections"]} == {"Float64"}
+    # plant -> controller first: the controller's initial command sees the initial state
+    assert [(c["srcComponent"], c["size"]) for c in configuration["connections"]] == [(1, 18), (0, 4)]
+    # vehicle mass fanned out to both FMUs: container vr k is configuration variable k - 1
+    mass = configuration["variables"][variables["mass"].valueReference - 1]
+    assert sorted(component for component, _ in mass["mappings"]) == [0, 1]
+
+
+def test_fmpy_validate_accepts_the_container(closed_loop_fmu):
+    result = fmpy_cli("validate", closed_loop_fmu, cwd=closed_loop_fmu.parent)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "No problems found" in result.stdout
+
+
+def test_fmpy_simulate_runs_the_jacobi_loop(closed_loop_fmu, controller_fmu, plant_fmu, jacobi_positions, tmp_path):
+    out = tmp_path / "out.csv"
+    result = fmpy_cli("simulate", closed_loop_fmu, "--output-interval", H, "--output-file", out, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    time, positions, data = read_csv(out)
+    assert len(time) == N_STEPS + 1 and time[-1] == STOP
+    np.testing.assert_allclose(time, H * np.arange(N_STEPS + 1), rtol=0, atol=1e-12)
+    assert np.max(np.abs(positions - jacobi_positions)) < 1e-9
+    # the ordering is Jacobi, not the loop without the command delay
+    sequential = master_loop(controller_fmu, plant_fmu, N_STEPS, "sequential")[1]
+    assert np.max(np.abs(positions - sequential)) > 1e-5
+    # from 3 m off, the vehicle ends on the reference
+    assert positions[0].tolist() == [3.0, 0.0, 1.0]
+    assert np.hypot.reduce([data[f"position_error[{k}]"][-1] for k in XYZ]) < 1e-3
+
+
+def test_fmpy_simulate_default_communication_step(closed_loop_fmu, jacobi_positions, tmp_path):
+    """Without --output-interval fmpy steps at the DefaultExperiment step doubled to <= 1000 intervals;
+    --step-size does not apply to co-simulation. The container still steps internally at 1 ms."""
+    out = tmp_path / "out.csv"
+    result = fmpy_cli("simulate", closed_loop_fmu, "--step-size", H, "--output-file", out, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    time, positions, _ = read_csv(out)
+    assert len(time) == 626 and time[-1] == STOP
+    np.testing.assert_allclose(np.diff(time), 0.032, rtol=0, atol=1e-12)
+    rows = np.rint(time / H).astype(int)
+    assert np.max(np.abs(positions - jacobi_positions[rows])) < 1e-9
+
+
+def test_parameters_set_at_simulation_time_reach_both_fmus(closed_loop_fmu, controller_fmu, plant_fmu, tmp_path):
+    out = tmp_path / "out.csv"
+    result = fmpy_cli("simulate", closed_loop_fmu, "--stop-time", 2.0, "--output-interval", H,
+                      "--start-values", "trajectory", "circle", "mass", 1.3, "--output-file", out, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    time, positions, data = read_csv(out)
+    assert len(time) == 2001
+    _, expected, thrust = master_loop(controller_fmu, plant_fmu, 2000, "jacobi", {"trajectory": "circle", "mass": 1.3})
+    assert np.max(np.abs(positions - expected)) < 1e-9
+    assert np.max(np.abs(data["thrust"] - thrust)) < 1e-9
+    # The controller knows the mass exactly, so with the same mass in both FMUs the thrust scales with it
+    # and the flight does not change; a mass reaching only one of them would change the flight.
+    _, default_positions, default_thrust = master_loop(controller_fmu, plant_fmu, 2000, "jacobi",
+                                                     {"trajectory": "circle"})
+    np.testing.assert_allclose(data["thrust"], 1.3 * default_thrust, rtol=1e-12)
+    assert np.max(np.abs(positions - default_positions)) < 1e-12
+
+
+def test_a_failing_nested_fmu_fails_the_run_cleanly(closed_loop_fmu, tmp_path):
+    result = fmpy_cli("simulate", closed_loop_fmu, "--stop-time", 0.1, "--start-values", "trajectory", "bogus",
+                      "--output-file", tmp_path / "out.csv", cwd=tmp_path)
+    assert result.returncode == 1, (result.returncode, result.stderr[-2000:])  # an exception, not a crash
+    assert "fmi2DoStep failed with status 3" in result.stderr
+
+
+def test_parameter_names_are_checked(controller_fmu, plant_fmu, tmp_path):
+    with pytest.raises(KeyError, match="not a container parameter"):
+        build_closed_loop_fmu(controller_fmu, plant_fmu, tmp_path, {"nope": 1.0})
+    with pytest.raises(KeyError, match="not a parameter"):
+        build_closed_loop_fmu(controller_fmu, plant_fmu, tmp_path, {"plant.position[1]": 1.0})
+    with pytest.raises(TypeError, match="Real"):
+        build_closed_loop_fmu(controller_fmu, plant_fmu, tmp_path, {"mass": "heavy"})
+    path = build_closed_loop_fmu(controller_fmu, plant_fmu, tmp_path / "extra.fmu", {"controller.k_theta": 5.0})
+    import fmpy
+
+    variables = {v.name: v for v in fmpy.read_model_description(str(path)).modelVariables}
+    assert variables["controller.k_theta"].causality == "parameter"
+    assert float(variables["controller.k_theta"].start) == 5.0
