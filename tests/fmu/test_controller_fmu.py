@@ -240,6 +240,7 @@ def _resident_megabytes():
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["controller", "plant"])
 def test_instantiate_free_loop_leaks_neither_memory_nor_files(controller_fmu, plant_fmu, which, tmp_path,
                                                               monkeypatch):

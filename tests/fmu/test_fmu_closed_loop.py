@@ -13,6 +13,8 @@ from fmu_plant.plant import QuadrotorPlant
 from quadfmu.system.names import COMMAND, STATE, XYZ
 from quadfmu.system.vehicles import fmu_parameters, load_vehicle
 
+pytestmark = pytest.mark.slow
+
 H = 0.001
 SCENARIOS = {
     "hover": {"trajectory": "hover"},

@@ -10,6 +10,8 @@ from fmu_controller.feasibility import check_feasibility
 from fmu_controller.quadrotor import ControllerGains, QuadrotorController, VehicleParameters
 from fmu_controller.references import make_reference
 
+pytestmark = pytest.mark.slow
+
 VEHICLE = VehicleParameters(mass=1.0, inertia=INERTIA, k_T=1.0, gravity=9.81)
 GAINS = {
     2: ControllerGains(double_integrator=2),

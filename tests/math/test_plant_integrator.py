@@ -44,6 +44,7 @@ def test_substep_count():
 # ---------------------------------------------------------------- invariants
 
 
+@pytest.mark.slow
 def test_torque_free_tumbling_conserves_energy_and_angular_momentum():
     """100 s of torque-free tumbling with an asymmetric J, at every step of h = max_substep = 1 ms."""
     params = PlantParameters(inertia=FULL_J)
@@ -166,6 +167,7 @@ def _run_plant(h, max_substep=None):
     return np.array(positions), plant, w_max
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("h", [0.01, 0.0037, 0.001])
 def test_position_error_below_a_micrometre_for_master_steps_up_to_10ms(h):
     ref_positions, ref_R, ref_w = _reference(h)

@@ -327,6 +327,7 @@ def test_state_restores_bit_identically_and_failed_steps_keep_the_rotor_speeds()
 
 
 # ---------------------------------------------------------------------------- the FMU
+@pytest.mark.fmu
 def test_fmu_flies_the_rotor_model_like_the_in_process_plant(plant_fmu):
     from quadfmu.fmi import FmuInstance
     from quadfmu.fmi.instance import OK
@@ -341,13 +342,12 @@ def test_fmu_flies_the_rotor_model_like_the_in_process_plant(plant_fmu):
         fmu.initialize(parameters=parameters)
         out, port = fmu.real_port(names), fmu.real_port(inputs)
         assert out.get()[-4:] == list(core.rotor_speeds)  # the hover speeds after initialization
-        t = 0.0
-        for _ in range(100):
+        for n in range(100):
+            t = n * 1e-3
             T, tau = manoeuvre(t)
             port.set([T, *tau])
             assert fmu.do_step(t, 1e-3) == OK
             core.advance(1e-3, T, tau)
-            t += 1e-3
         y = out.get()
     assert y[:3] == pytest.approx(core.p_W, abs=1e-13)
     assert y[6:] == pytest.approx(core.rotor_speeds, rel=1e-14)

@@ -12,6 +12,8 @@ import pytest
 from quadfmu.build.container import CONTAINER_NAME, EXPOSED_OUTPUTS, EXPOSED_PARAMETERS, build_closed_loop_fmu
 from support import fly, positions, vehicle_parameters
 
+pytestmark = pytest.mark.slow
+
 
 H = 0.001
 STOP = 20.0

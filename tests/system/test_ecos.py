@@ -20,6 +20,8 @@ from quadfmu.build.native_host import (HELPER_NAME, NativeHostError, ecos_execut
                                prepare_fmu_for_native_hosts, read_ecos_csv)
 from quadfmu.system import read_system
 
+pytestmark = pytest.mark.slow
+
 H = 0.001
 N_STEPS = 20_000
 STOP = N_STEPS * H + H / 2  # ecos sums its time and stops before a step past the stop time

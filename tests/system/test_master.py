@@ -112,6 +112,7 @@ def test_master_refuses_bad_names_and_steps(extracted):
         Master(system, fmus, order="gauss")
 
 
+@pytest.mark.slow
 def test_cli_default_run_builds_simulates_summarizes_and_plots(tmp_path):
     run = quadfmu(cwd=tmp_path, *["simulate"])
     assert run.returncode == 0, run.stderr
@@ -133,6 +134,7 @@ def test_cli_default_run_builds_simulates_summarizes_and_plots(tmp_path):
     assert (tmp_path / "again.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_cli_interrupted_run_keeps_streamed_rows(system_ssp, tmp_path):
     process = subprocess.Popen([sys.executable, "-m", "quadfmu", "simulate", "--ssp", str(system_ssp),
                                 "--stop-time", "600", "--no-plot", "--output", "long.csv"],
@@ -166,6 +168,7 @@ def _bad_archive(path, system_ssp, replace):
     return path
 
 
+@pytest.mark.slow
 def test_cli_bad_inputs_give_one_line_and_exit_2(system_ssp, tmp_path):
     corrupt = tmp_path / "corrupt.ssp"
     corrupt.write_bytes(b"not a zip at all")

@@ -391,6 +391,7 @@ def test_every_vehicle_set_names_only_parameter_connectors():
 # ------------------------------------------------------------------------------------------ vehicles
 
 
+@pytest.mark.slow
 def test_crazyflie_flies_the_default_figure_eight(fmus):
     data = load_vehicle("crazyflie")
     controller_parameters = fmu_parameters(data, "controller")
@@ -417,6 +418,7 @@ np.save(sys.argv[4], result)
 """
 
 
+@pytest.mark.slow
 def test_fmpy_runner_flies_the_ssp_at_the_ssd_step(archive, tmp_path):
     """simulate_ssp with stop 10 s, step 1 ms: the plant ends near the reference."""
     out = tmp_path / "result.npy"
@@ -444,6 +446,7 @@ def _fmpy_cli(archive, stop_time):
                           capture_output=True, text=True, timeout=120, cwd=archive.parent)
 
 
+@pytest.mark.slow
 def test_fmpy_cli_runs_the_ssp_at_a_step_the_loop_tolerates(archive):
     """The command line takes its step as stop time / 100: 5 s gives 50 ms, which the loop still flies."""
     done = _fmpy_cli(archive, 5)
@@ -453,6 +456,7 @@ def test_fmpy_cli_runs_the_ssp_at_a_step_the_loop_tolerates(archive):
 @pytest.mark.xfail(strict=True, reason="fmpy's command line steps at stop time / 100 = 0.1 s for 10 s; with the "
                                        "one-step exchange delay the attitude loop diverges and the plant "
                                        "discards the step at t = 1.7 s")
+@pytest.mark.slow
 def test_fmpy_cli_runs_the_ssp_for_10_seconds(archive):
     done = _fmpy_cli(archive, 10)
     assert done.returncode == 0, done.stderr[-300:]
@@ -504,6 +508,7 @@ def _libcosim(path, stop, out):
     return json.loads(done.stdout.strip().splitlines()[-1]), np.load(out), done.stderr
 
 
+@pytest.mark.slow
 def test_libcosim_runs_the_ssp_like_a_jacobi_loop(archive, fmus, tmp_path):
     info, flown, _ = _libcosim(archive, 20.0, tmp_path / "libcosim.npy")
     n_steps = 20_000
@@ -518,6 +523,7 @@ def test_libcosim_runs_the_ssp_like_a_jacobi_loop(archive, fmus, tmp_path):
     assert np.linalg.norm(final - reference_position(system.component_parameters("controller"), n_steps * H)) < 1e-4
 
 
+@pytest.mark.slow
 def test_libcosim_applies_the_first_parameter_binding_of_each_component(fmus, tmp_path):
     """crazyflie is applied (the FMUs default to the 1 kg vehicle); the second, scenario binding is not."""
     path = package_ssp(SSP_DIR, fmus, tmp_path / "cf.ssp", vehicle="crazyflie", scenario="hover")
@@ -530,6 +536,7 @@ def test_libcosim_applies_the_first_parameter_binding_of_each_component(fmus, tm
     assert np.max(np.abs(flown - expected[:2000])) < 1e-9
 
 
+@pytest.mark.slow
 def test_libcosim_ignores_system_level_and_qualified_parameter_names(archive, tmp_path):
     """Why every .ssv holds bare names and is bound on its component."""
     with zipfile.ZipFile(archive) as z:

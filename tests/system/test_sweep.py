@@ -103,6 +103,7 @@ def test_bad_spec_is_one_line_and_runs_nothing(system_ssp, tmp_path, capsys, bod
     assert not table.exists()
 
 
+@pytest.mark.slow
 def test_bad_spec_from_the_command_line(system_ssp, tmp_path):
     spec = tmp_path / "bad.toml"
     spec.write_text('[sweep]\nstop_time = 1.0\n[grid]\n"plant.position_start[1]" = []\n')
@@ -141,6 +142,7 @@ def test_runs_are_reproducible_paired_and_relative(system_ssp, tmp_path):
 # ------------------------------------------------------------------------------------------ one run
 
 
+@pytest.mark.slow
 def test_reset_instances_give_the_results_of_fresh_ones_and_of_the_master(system_ssp, tmp_path):
     spec = write_spec(tmp_path / "s.toml", system_ssp, runs=2,
                       extra='"wind.gust_std[2]" = { uniform = [0.1, 0.3] }\n')
@@ -208,6 +210,7 @@ def test_failed_runs_are_rows_with_the_reason(system_ssp, tmp_path):
 # ------------------------------------------------------------------------------------------ sweeps
 
 
+@pytest.mark.slow
 def test_small_sweep_on_a_local_cluster(system_ssp, tmp_path):
     spec = write_spec(tmp_path / "s.toml", system_ssp, runs=4)
     table = tmp_path / "sweep.csv"
@@ -278,6 +281,7 @@ def _group_gone(pgid: int, timeout: float = 20.0) -> bool:
     return False
 
 
+@pytest.mark.slow
 def test_resume_after_a_killed_sweep(system_ssp, tmp_path):
     spec = write_spec(tmp_path / "s.toml", system_ssp, runs=12, stop_time=4.0)
     table = tmp_path / "sweep.csv"
@@ -309,6 +313,7 @@ def test_resume_after_a_killed_sweep(system_ssp, tmp_path):
         run_sweep(other, table, resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_sweep_and_its_workers(system_ssp, tmp_path):
     spec = write_spec(tmp_path / "s.toml", system_ssp, runs=12, stop_time=4.0)
     table = tmp_path / "sweep.csv"
@@ -346,6 +351,7 @@ def _stop(process: subprocess.Popen) -> None:
             process.wait(timeout=20)
 
 
+@pytest.mark.slow
 def test_sweep_through_a_separate_scheduler_and_worker(system_ssp, tmp_path):
     spec = write_spec(tmp_path / "s.toml", system_ssp, runs=2, stop_time=2.0)
     port = _free_port()
@@ -380,6 +386,7 @@ def test_sweep_through_a_separate_scheduler_and_worker(system_ssp, tmp_path):
         assert same_row({k: rows[run][k] for k in local}, local), run
 
 
+@pytest.mark.slow
 def test_bad_scheduler_address_is_one_line(system_ssp, tmp_path, capsys):
     spec = write_spec(tmp_path / "s.toml", system_ssp, runs=1)
     port = _free_port()
