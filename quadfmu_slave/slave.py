@@ -1,4 +1,4 @@
-"""The base class of the project's pythonfmu slaves.
+"""The base class of the project's pythonfmu slaves: the FMI boundary, where nothing may escape.
 
 What the base class gives a slave:
 
@@ -6,16 +6,30 @@ What the base class gives a slave:
   model description, and one flat value store indexed by value reference,
   read and written by list indexing (pythonfmu's per-variable getters cost
   several times more per call);
-* no exception ever leaves the slave: pythonfmu 0.7.0 turns one into
-  fmi2Fatal and leaves the instance unsafe to touch. A failure is logged at
-  error status with a message naming the variable and value, and the step
-  (or the next step, for a failure outside ``doStep``) returns fmi2Discard,
-  the only non-OK status a Python slave can produce;
-* outputs computed in initialization mode whenever a host reads them, so
-  that hosts that exchange values during initialization (libcosim, fmpy's
-  container) propagate real values;
+* a boundary that never dies. pythonfmu 0.7.0 turns an escaping exception
+  into fmi2Fatal and frees the instance's Python object, and its C++ side
+  dereferences what a getter returns without checking it (a getString that
+  returns a float is a segfault). So every entry point here catches
+  everything, and every getter returns a list of exactly the asked length
+  and type. A refused call is logged at error status (category
+  ``logStatusError``) with a message naming the call, the variable and the
+  value; pythonfmu can return no fmi2Error from Python, so the call itself
+  returns fmi2OK, except doStep, which returns fmi2Discard.
+* one rule for steps and times, for every FMU (:data:`MAX_STEP_SIZE`);
+* what latches: a configuration that cannot be used (a bad parameter found at
+  exitInitializationMode) refuses every doStep until fmi2Reset. Everything
+  else refuses while it lasts: a bad value set for an input is refused and
+  the previous value kept, and doStep refuses until a good value is set; a
+  bad step, a step the model cannot take, a bad FMU state or a call out of
+  order is refused alone;
+* outputs computed in initialization mode whenever a host reads them after a
+  change, so that hosts that exchange values during initialization (libcosim,
+  fmpy's container) propagate real values; the model is configured again only
+  when a parameter changed;
 * FMU state as the value store plus whatever the subclass keeps (integrator
-  memory, ...), serialized as tagged JSON, so that restore is bit-identical.
+  memory, ...), serialized as tagged JSON with a format version and the FMU's
+  identity (see :mod:`.state`), so that restore is bit-identical and a blob
+  that is not this FMU's state is refused before anything changes.
 """
 
 from __future__ import annotations
@@ -28,41 +42,30 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
+from .exit_guard import guard_pythonfmu_exit
+from .state import FmuState, InvalidState, decode_state, encode_state, owner_of
 from .variables import Var
 
-__all__ = ["ENTRY_NAMESPACES", "FmiSlave", "SlaveError"]
+__all__ = ["DEFAULT_MAX_LENGTH", "ENTRY_NAMESPACES", "MAX_STEP_SIZE", "FmiSlave", "SlaveError"]
 
 # References to the namespace of the FMU's entry script, held for pythonfmu (see quadfmu.build.fmus).
 ENTRY_NAMESPACES: list = []
+
+MAX_STEP_SIZE = 10.0  # s: the largest communication step either FMU takes in one doStep (bounded work per call)
+DEFAULT_MAX_LENGTH = 256  # characters of a String variable, unless its Var says otherwise
+_MESSAGE_VALUE = 120  # characters of a value quoted in a message
 
 _KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output, "parameter": Fmi2Causality.parameter}
 _VARIABILITY = {"continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete,
                 "fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable}
+_DEFAULTS = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
+_CASTS = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
-def _tagged(obj):
-    if isinstance(obj, tuple):
-        return {"tuple": [_tagged(x) for x in obj]}
-    if isinstance(obj, (set, frozenset)):
-        return {"set": sorted(_tagged(x) for x in obj)}
-    if isinstance(obj, list):
-        return [_tagged(x) for x in obj]
-    if obj is None or isinstance(obj, (bool, int, float, str)):
-        return obj
-    raise TypeError(f"cannot serialize a {type(obj).__name__} in the FMU state")
-
-
-def _untagged(obj):
-    if isinstance(obj, dict):
-        if "tuple" in obj:
-            return tuple(_untagged(x) for x in obj["tuple"])
-        if "set" in obj:
-            return frozenset(_untagged(x) for x in obj["set"])
-        raise ValueError("not an FMU state of this FMU")
-    if isinstance(obj, list):
-        return [_untagged(x) for x in obj]
-    return obj
+def _quote(value) -> str:
+    text = repr(value)
+    return text if len(text) <= _MESSAGE_VALUE else text[:_MESSAGE_VALUE - 3] + "..."
 
 
 class SlaveError(Exception):
@@ -75,7 +78,7 @@ class FmiSlave(Fmi2Slave):
     Hooks: ``configure()`` (build the math objects from the parameters; raise
     on bad ones), ``initial_outputs()`` (outputs from parameters and inputs in
     initialization mode), ``step(t, h)``, and ``get_memory()`` /
-    ``set_memory(m)`` for state beyond the variables.
+    ``set_memory(m)`` / ``check_memory(m)`` for state beyond the variables.
     """
 
     VARIABLES: tuple = ()
@@ -87,11 +90,12 @@ class FmiSlave(Fmi2Slave):
     log_categories = {
         "logStatusWarning": "Messages with fmi2Warning status",
         "logStatusDiscard": "Messages with fmi2Discard status",
-        "logStatusError": "Messages with fmi2Error status: a failed call, naming the variable and value",
+        "logStatusError": "Messages with fmi2Error status: a refused call, naming the variable and value",
         "logAll": "All messages",
     }
 
     def __init__(self, **kwargs):
+        guard_pythonfmu_exit()  # pythonfmu 0.7.0 corrupts the heap at process exit without it (see exit_guard)
         if self.DEFAULTS_FILE:
             self.VARIABLES = self._with_defaults(kwargs.get("resources"))
         super().__init__(**kwargs)
@@ -100,27 +104,32 @@ class FmiSlave(Fmi2Slave):
         self.description = self.MODEL_DESCRIPTION
         self.values: list = []
         self.vr: dict[str, int] = {}
+        self._kinds: list[str] = []
         self._settable: set[int] = set()
         self._fixed: set[int] = set()
-        self._real_vrs: set[int] = set()
-        self.failure: str | None = None
-        self.initializing = False
+        self._parameters: set[int] = set()
+        self._bad: dict[int, str] = {}  # value references whose last set was refused -> why
+        self.failure: str | None = None  # a configuration failure: latched until reset
+        self.phase = "instantiated"
+        self._configured = False  # the model matches the parameters in the store
+        self._outputs_current = False  # initialization-mode outputs match the store
         self._last_get_vrs = self._last_get_slice = None
-        self._initial_warning = None
         self._last_set_vrs = self._last_set_slice = None
+        self._initial_warning = None
         for var in self.VARIABLES:
             self._declare(var)
 
     # ------------------------------------------------------------------ variables
-    def _with_defaults(self, resources) -> tuple:
+    @classmethod
+    def _with_defaults(cls, resources) -> tuple:
         """VARIABLES with every parameter's start value taken from DEFAULTS_FILE."""
-        with (Path(resources or ".") / self.DEFAULTS_FILE).open() as f:
+        with (Path(resources or ".") / cls.DEFAULTS_FILE).open(encoding="utf-8") as f:
             defaults = json.load(f)
         variables = []
-        for var in self.VARIABLES:
+        for var in cls.VARIABLES:
             if var.causality == "parameter":
                 if var.name not in defaults:
-                    raise KeyError(f"{self.DEFAULTS_FILE} has no default for parameter {var.name}")
+                    raise KeyError(f"{cls.DEFAULTS_FILE} has no default for parameter {var.name}")
                 var = var._replace(start=defaults[var.name])
             variables.append(var)
         return tuple(variables)
@@ -146,24 +155,39 @@ class FmiSlave(Fmi2Slave):
             nested=False,
         )
         self.vr[var.name] = vr
+        self._kinds.append(var.kind)
         if settable:
             self._settable.add(vr)
             if variability == "fixed":
                 self._fixed.add(vr)
-        if var.kind == "Real":
-            self._real_vrs.add(vr)
+        if var.causality == "parameter":
+            self._parameters.add(vr)
+
+    @classmethod
+    def settable_references(cls) -> set[int]:
+        return {i for i, v in enumerate(cls.VARIABLES) if v.causality in ("input", "parameter")}
+
+    @classmethod
+    def max_length(cls, var: Var) -> int:
+        return var.max_length if var.max_length is not None else DEFAULT_MAX_LENGTH
 
     def vrs(self, *names: str) -> list[int]:
         return [self.vr[n] for n in names]
 
-    def name_of(self, vr: int) -> str:
-        return self.VARIABLES[vr].name
+    def name_of(self, vr) -> str:
+        if isinstance(vr, int) and not isinstance(vr, bool) and 0 <= vr < len(self.VARIABLES):
+            return self.VARIABLES[vr].name
+        return f"value reference {_quote(vr)}"
 
     # ------------------------------------------------------------------ failures
     def fail(self, message: str) -> None:
-        """Log an error and refuse every later step until reset."""
+        """Log an error and refuse every later step until reset (a configuration that cannot be used)."""
         if self.failure is None:
             self.failure = message
+        self.refuse(message)
+
+    def refuse(self, message: str) -> None:
+        """Log an error for a call refused alone."""
         self.log(message, Fmi2Status.error, "logStatusError")
 
     def warn(self, message: str) -> None:
@@ -173,26 +197,69 @@ class FmiSlave(Fmi2Slave):
         # Hosts treat the message as a printf format string: escape '%'.
         super().log(str(msg).replace("%", "%%"), status, category)
 
-    # ------------------------------------------------------------------ accessors
-    def get_real(self, vrs):
-        if self.initializing:
+    # ------------------------------------------------------------------ getters
+    def _known(self, vr) -> bool:
+        return isinstance(vr, int) and not isinstance(vr, bool) and 0 <= vr < len(self.values)
+
+    def _get(self, call: str, kind: str, vrs) -> list:
+        """The values of ``vrs`` as ``kind``; a refused reference reads as the type's zero and is logged."""
+        if self.phase == "initialization" and kind != "String":
             self._refresh_initial_outputs()
-        if vrs == self._last_get_vrs:  # hosts read the same block every step: one slice
-            return self.values[self._last_get_slice]
-        v = self.values
-        self._remember_block(vrs, "get")
-        return [v[i] for i in vrs]
+        values, kinds, default, cast = self.values, self._kinds, _DEFAULTS[kind], _CASTS[kind]
+        out = []
+        for vr in vrs:
+            if not self._known(vr):
+                self.refuse(f"{call}: {self.name_of(vr)} is not a variable of this FMU")
+                out.append(default)
+            elif kinds[vr] != kind:
+                self.refuse(f"{call}: {self.name_of(vr)} is a {kinds[vr]} variable, not a {kind}")
+                out.append(default)
+            else:
+                out.append(cast(values[vr]))
+        return out
+
+    def get_real(self, vrs):
+        try:
+            if self.phase == "initialization":
+                self._refresh_initial_outputs()
+            if vrs == self._last_get_vrs:  # hosts read the same block every step: one slice
+                return self.values[self._last_get_slice]
+            out = self._get("fmi2GetReal", "Real", vrs)
+            self._remember_block(vrs, "get")
+            return out
+        except BaseException as error:  # noqa: BLE001 - nothing may reach pythonfmu
+            return self._failed_get("fmi2GetReal", vrs, 0.0, error)
 
     def get_integer(self, vrs):
-        if self.initializing:
-            self._refresh_initial_outputs()
-        v = self.values
-        return [v[i] for i in vrs]
+        try:
+            return self._get("fmi2GetInteger", "Integer", vrs)
+        except BaseException as error:  # noqa: BLE001
+            return self._failed_get("fmi2GetInteger", vrs, 0, error)
+
+    def get_boolean(self, vrs):
+        try:
+            return self._get("fmi2GetBoolean", "Boolean", vrs)
+        except BaseException as error:  # noqa: BLE001
+            return self._failed_get("fmi2GetBoolean", vrs, False, error)
+
+    def get_string(self, vrs):
+        try:
+            return self._get("fmi2GetString", "String", vrs)
+        except BaseException as error:  # noqa: BLE001
+            return self._failed_get("fmi2GetString", vrs, "", error)
+
+    def _failed_get(self, call, vrs, default, error):
+        try:
+            self.refuse(f"{call} failed: {error!r}")
+            return [default] * len(vrs)
+        except BaseException:  # noqa: BLE001 - vrs itself unusable: the one answer that cannot fail
+            return []
 
     def _remember_block(self, vrs, which):
-        """Cache a contiguous block of value references as a slice (None when it is not one)."""
+        """Cache a contiguous block of known Real value references as a slice."""
         vrs = list(vrs)
-        block = vrs and vrs == list(range(vrs[0], vrs[0] + len(vrs)))
+        block = bool(vrs) and all(self._known(i) and self._kinds[i] == "Real" for i in vrs) \
+            and vrs == list(range(vrs[0], vrs[0] + len(vrs)))
         if which == "get":
             self._last_get_vrs = vrs if block else None
             self._last_get_slice = slice(vrs[0], vrs[0] + len(vrs)) if block else None
@@ -200,127 +267,264 @@ class FmiSlave(Fmi2Slave):
             self._last_set_vrs = vrs
             self._last_set_slice = slice(vrs[0], vrs[0] + len(vrs))
 
-    def get_string(self, vrs):
-        v = self.values
-        return [v[i] for i in vrs]
-
-    get_boolean = get_string
-
+    # ------------------------------------------------------------------ setters
     def set_real(self, vrs, values):
-        if vrs == self._last_set_vrs and math.isfinite(sum(values)):
-            # The block a host sets every step: known settable, all finite, one slice assignment.
-            self.values[self._last_set_slice] = values
-            return
-        v = self.values
-        settable = self._settable
         try:
+            if vrs == self._last_set_vrs and math.isfinite(sum(values)) and len(values) == len(vrs):
+                # The block a host sets every step: known settable inputs, all finite, one slice assignment.
+                self.values[self._last_set_slice] = values
+                if self._bad:
+                    for i in vrs:
+                        self._bad.pop(i, None)
+                self._outputs_current = False
+                return
+            self._set("fmi2SetReal", "Real", vrs, values)
             self._remember_block(vrs, "set")
-            for i, x in zip(vrs, values):
-                if i not in settable:
-                    self.fail(f"{self.name_of(i)} cannot be set now (it is not an input or a tunable parameter)")
-                    continue
-                if not math.isfinite(x):
-                    self.fail(f"{self.name_of(i)} = {x!r} is not finite")
-                    continue  # the previous value stays: nothing non-finite enters the state
-                v[i] = float(x)
         except BaseException as error:  # noqa: BLE001 - nothing may reach pythonfmu
-            self.fail(f"fmi2SetReal failed: {error!r}")
+            self.refuse(f"fmi2SetReal failed: {error!r}")
 
     def set_integer(self, vrs, values):
-        self._set_other(vrs, values, int)
-
-    def set_string(self, vrs, values):
-        self._set_other(vrs, values, str)
+        try:
+            self._set("fmi2SetInteger", "Integer", vrs, values)
+        except BaseException as error:  # noqa: BLE001
+            self.refuse(f"fmi2SetInteger failed: {error!r}")
 
     def set_boolean(self, vrs, values):
-        self._set_other(vrs, values, bool)
-
-    def _set_other(self, vrs, values, cast):
         try:
-            for i, x in zip(vrs, values):
-                if i not in self._settable or i in self._real_vrs:
-                    self.fail(f"{self.name_of(i)} cannot be set to {x!r} now")
-                    continue
-                self.values[i] = cast(x)
+            self._set("fmi2SetBoolean", "Boolean", vrs, values)
         except BaseException as error:  # noqa: BLE001
-            self.fail(f"setting values failed: {error!r}")
+            self.refuse(f"fmi2SetBoolean failed: {error!r}")
+
+    def set_string(self, vrs, values):
+        try:
+            self._set("fmi2SetString", "String", vrs, values)
+        except BaseException as error:  # noqa: BLE001
+            self.refuse(f"fmi2SetString failed: {error!r}")
+
+    def _set(self, call: str, kind: str, vrs, values) -> None:
+        vrs, values = list(vrs), list(values)
+        if len(vrs) != len(values):
+            self.refuse(f"{call}: {len(vrs)} value references but {len(values)} values")
+            return
+        store, kinds = self.values, self._kinds
+        for vr, x in zip(vrs, values):
+            if not self._known(vr):
+                self.refuse(f"{call}: {self.name_of(vr)} is not a variable of this FMU")
+                continue
+            name = self.name_of(vr)
+            if kinds[vr] != kind:
+                self.refuse(f"{call}: {name} is a {kinds[vr]} variable, not a {kind}")
+                continue
+            if vr not in self._settable:
+                self.refuse(f"{call}: {name} cannot be set now (it is not an input, or a parameter before "
+                            "exitInitializationMode)")
+                continue
+            problem = self._value_problem(vr, x)
+            if problem is not None:
+                # the previous value stays; a step with it is refused until a good value is set
+                self._bad[vr] = f"{name} = {_quote(x)} was refused: {problem}"
+                self.refuse(f"{call}: {name} = {_quote(x)} {problem}; the previous value stays")
+                continue
+            store[vr] = _CASTS[kind](x)
+            self._bad.pop(vr, None)
+            if vr in self._parameters:
+                self._configured = False
+            self._outputs_current = False
+
+    def _value_problem(self, vr: int, x) -> str | None:
+        kind = self._kinds[vr]
+        if kind == "Real":
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                return "is not a number"
+            if not math.isfinite(x):
+                return "is not finite"
+        elif kind == "Integer":
+            if isinstance(x, bool) or not isinstance(x, int) or not -2**31 <= x < 2**31:
+                return "is not a 32-bit integer"
+        elif kind == "Boolean":
+            if not isinstance(x, (bool, int)):
+                return "is not a Boolean"
+        elif kind == "String":
+            if not isinstance(x, str):
+                return "is not a string"
+            limit = self.max_length(self.VARIABLES[vr])
+            if len(x) > limit:
+                return f"has {len(x)} characters, more than the {limit} this variable takes"
+        return None
 
     # ------------------------------------------------------------------ lifecycle
+    def _out_of_order(self, call: str, allowed: tuple) -> bool:
+        if self.phase in allowed:
+            return False
+        self.refuse(f"{call} refused: the FMU is in the {self.phase} state (allowed in: {', '.join(allowed)})")
+        return True
+
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.start_time = start_time
+        try:
+            if self._out_of_order("fmi2SetupExperiment", ("instantiated",)):
+                return
+            if isinstance(start_time, bool) or not isinstance(start_time, (int, float)) \
+                    or not math.isfinite(start_time):
+                self.refuse(f"fmi2SetupExperiment: startTime = {_quote(start_time)} is not a finite number of "
+                            "seconds; 0 is kept")
+                return
+            self.start_time = float(start_time)
+            self._outputs_current = False
+        except BaseException as error:  # noqa: BLE001
+            self.refuse(f"fmi2SetupExperiment failed: {error!r}")
 
     def enter_initialization_mode(self):
-        self.initializing = True
+        try:
+            if self._out_of_order("fmi2EnterInitializationMode", ("instantiated",)):
+                return
+            self.phase = "initialization"
+            self._outputs_current = False
+        except BaseException as error:  # noqa: BLE001
+            self.refuse(f"fmi2EnterInitializationMode failed: {error!r}")
+
+    def _configure_if_needed(self) -> None:
+        if not self._configured:
+            self.configure()
+            self._configured = True
 
     def _refresh_initial_outputs(self):
-        if self.failure is not None:
+        if self.failure is not None or self._outputs_current:
             return
         try:
-            self.configure()
+            self._configure_if_needed()
             self.initial_outputs()
+            self._outputs_current = True
+            self._initial_warning = None
         except BaseException as error:  # noqa: BLE001 - refused for good at exit_initialization_mode
+            self._configured = False
+            self._outputs_current = True  # not again until something changes
             message = f"initial outputs not available yet: {error}"
             if message != self._initial_warning:  # once per distinct problem, not at every read
                 self._initial_warning = message
                 self.warn(message)
 
     def exit_initialization_mode(self):
-        self.initializing = False
-        self._settable -= self._fixed
-        self._last_set_vrs = self._last_set_slice = None
-        if self.failure is not None:
-            return
         try:
-            self.configure()
+            if self._out_of_order("fmi2ExitInitializationMode", ("initialization",)):
+                return
+            self.phase = "stepping"
+            self._settable -= self._fixed
+            self._last_set_vrs = self._last_set_slice = None
+            if self.failure is not None:
+                return
+            bad = [message for vr, message in self._bad.items() if vr in self._parameters]
+            if bad:
+                self.fail(f"exitInitializationMode: {bad[0]}")
+                return
+            self._configure_if_needed()
             self.initial_outputs()
+            self._outputs_current = True
         except BaseException as error:  # noqa: BLE001
+            self._configured = False
             self.fail(f"exitInitializationMode: {error}")
 
-    def do_step(self, current_time, step_size):
+    def _step_problem(self, t, h) -> str | None:
+        if self.phase != "stepping":
+            return (f"the FMU is in the {self.phase} state; doStep needs exitInitializationMode first"
+                    if self.phase in ("instantiated", "initialization") else "the FMU has been terminated")
+        for name, x in (("currentCommunicationPoint t", t), ("communicationStepSize h", h)):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                return f"{name} = {_quote(x)} is not a finite number of seconds"
+        if not 0.0 < h <= MAX_STEP_SIZE:
+            return f"communicationStepSize h = {h!r} s must be in (0, {MAX_STEP_SIZE:g}] s"
         if self.failure is not None:
-            self.log(f"doStep at t = {current_time!r} refused: {self.failure}", Fmi2Status.discard,
-                     "logStatusDiscard")
-            return False
+            return self.failure
+        if self._bad:
+            return next(iter(self._bad.values()))
+        return None
+
+    def do_step(self, current_time, step_size):
         try:
-            self.step(current_time, step_size)
+            problem = self._step_problem(current_time, step_size)
+            if problem is not None:
+                self.refuse(f"doStep at t = {_quote(current_time)} refused: {problem}")
+                return False
+            self.step(float(current_time), float(step_size))
             return True
-        except BaseException as error:  # noqa: BLE001
-            self.fail(f"doStep at t = {current_time!r}: {error}")
+        except BaseException as error:  # noqa: BLE001 - a step the model cannot take is refused alone
+            try:
+                self.refuse(f"doStep at t = {_quote(current_time)}: {error}")
+            except BaseException:  # noqa: BLE001 - the refusal must not fail either
+                pass
             return False
 
     def terminate(self):
-        pass
+        try:
+            self.phase = "terminated"
+        except BaseException:  # noqa: BLE001
+            pass
 
     # ------------------------------------------------------------------ state
     def _get_fmu_state(self):
-        # An immutable snapshot: the value store, the subclass's memory (tuples of plain values).
-        return (tuple(self.values), self.get_memory(), frozenset(self._settable), self.failure, self.initializing)
+        try:
+            # A snapshot of plain values: a tuple of the store, the model's memory as plain values.
+            return FmuState(owner_of(type(self)), tuple(self.values), self.get_memory(), frozenset(self._settable),
+                            frozenset(self._bad), self.failure, self.phase)
+        except BaseException as error:  # noqa: BLE001
+            self.refuse(f"fmi2GetFMUstate failed: {error!r}")
+            return InvalidState(f"the state could not be taken: {error!r}")
 
     def _set_fmu_state(self, state):
-        values, memory, settable, failure, initializing = state
-        self.values[:] = values  # in place: the getters hold this list
-        self._settable = set(settable)
+        try:
+            if isinstance(state, InvalidState):
+                self.refuse(f"fmi2SetFMUstate refused: {state.reason}; the FMU's state is unchanged")
+                return
+            if not isinstance(state, FmuState):
+                self.refuse(f"fmi2SetFMUstate refused: a {type(state).__name__} is not an FMU state; the FMU's "
+                            "state is unchanged")
+                return
+            if state.owner != owner_of(type(self)):
+                self.refuse(f"fmi2SetFMUstate refused: a state of {state.owner[0]} (variables {state.owner[1]}), "
+                            f"not of this {type(self).__name__}; the FMU's state is unchanged")
+                return
+            previous = self._get_fmu_state()
+            try:
+                self._restore(state)
+            except BaseException as error:  # noqa: BLE001 - back to where it was
+                self._restore(previous)
+                self.refuse(f"fmi2SetFMUstate refused: {error}; the FMU's state is unchanged")
+        except BaseException as error:  # noqa: BLE001 - nothing may reach pythonfmu
+            self.refuse(f"fmi2SetFMUstate failed: {error!r}")
+
+    def _restore(self, state: FmuState) -> None:
+        self.values[:] = state.values  # in place: the getters hold this list
+        self._settable = set(state.settable)
+        self._bad = {vr: f"{self.name_of(vr)} holds a value that was refused" for vr in state.bad}
         self._last_set_vrs = self._last_set_slice = None
-        self.failure = failure
-        self.initializing = initializing
+        self._last_get_vrs = self._last_get_slice = None
+        self.failure = state.failure
+        self.phase = state.phase
         # The math objects follow the restored parameters (the state may come from another instance),
         # then take the restored memory.
+        self._configured = False
+        self._outputs_current = self.phase != "initialization"
+        if self.failure is None and self.phase != "instantiated":
+            self.configure()
+            self._configured = True
+        self.set_memory(state.memory)
+
+    # Called on the class by pythonfmu: no instance to log through, so never raise and never fail
+    # silently: a blob that is not a state becomes an InvalidState, refused (and logged) on restore.
+    @classmethod
+    def _fmu_state_to_bytes(cls, state) -> bytes:
         try:
-            if failure is None:
-                self.configure()
-            self.set_memory(memory)
-        except BaseException as error:  # noqa: BLE001 - nothing may reach pythonfmu
-            self.fail(f"restoring the FMU state: {error}")
+            if isinstance(state, FmuState):
+                return encode_state(state)
+        except BaseException:  # noqa: BLE001 - fall through to bytes that decode_state refuses
+            pass
+        return b"{}"
 
-    # Serialized as JSON with tuples and sets tagged, not pickled: a state read back from a file
-    # must not be able to run code in the host. JSON keeps every float exactly (repr), inf included.
-    @staticmethod
-    def _fmu_state_to_bytes(state) -> bytes:
-        return json.dumps(_tagged(state), separators=(",", ":")).encode()
-
-    @staticmethod
-    def _fmu_state_from_bytes(data: bytes):
-        return _untagged(json.loads(bytes(data).decode()))
+    @classmethod
+    def _fmu_state_from_bytes(cls, data):
+        try:
+            return decode_state(data, cls)
+        except BaseException as error:  # noqa: BLE001
+            return InvalidState(f"the serialized state cannot be read: {error!r}")
 
     # ------------------------------------------------------------------ subclass hooks
     def configure(self) -> None:
@@ -337,6 +541,13 @@ class FmiSlave(Fmi2Slave):
 
     def set_memory(self, memory) -> None:
         pass
+
+    @classmethod
+    def check_memory(cls, memory):
+        """``memory`` from a deserialized state, checked; raise ValueError or TypeError if it is not this FMU's."""
+        if memory is not None:
+            raise ValueError("this FMU keeps no memory beyond its variables")
+        return memory
 
     # ------------------------------------------------------------------ build-time metadata
     @classmethod

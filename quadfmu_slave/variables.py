@@ -24,6 +24,7 @@ class Var(NamedTuple):
     unit: str | None
     description: str
     variability: str | None = None  # default: continuous for Real, discrete otherwise; fixed for parameters
+    max_length: int | None = None  # String only: the most characters a value may have (default: the slave's)
 
 
 def vector(prefix: str, causality: str, unit: str | None, what: str, start=0.0, axes=_AXES) -> list[Var]:
@@ -41,6 +42,7 @@ def matrix(prefix: str, causality: str, unit: str | None, what: str, identity_st
                 unit, f"{what}, row {i}, column {j}") for i, j in MATRIX]
 
 
-def parameter(name: str, kind: str, unit: str | None, description: str, variability: str | None = None) -> Var:
+def parameter(name: str, kind: str, unit: str | None, description: str, variability: str | None = None,
+              max_length: int | None = None) -> Var:
     """A parameter; its start value comes from the FMU's defaults file."""
-    return Var(name, kind, "parameter", None, unit, description, variability)
+    return Var(name, kind, "parameter", None, unit, description, variability, max_length)

@@ -199,3 +199,9 @@ class QuadrotorController(FmiSlave):
     def set_memory(self, memory):
         self._zero_attitude_warned = memory
 
+    @classmethod
+    def check_memory(cls, memory):
+        if not isinstance(memory, bool):
+            raise ValueError(f"{memory!r} is not the controller's memory (a flag)")
+        return memory
+

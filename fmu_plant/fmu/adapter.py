@@ -173,7 +173,6 @@ class QuadrotorPlant(FmiSlave):
         self._physical = itemgetter(*[vr[name] for name in PHYSICAL_NAMES])
         self._plant = None
         self._key = None
-        self._unavailable = "doStep before exitInitializationMode"
 
     # ------------------------------------------------------------------ configuration
     def _p(self, name):
@@ -212,8 +211,6 @@ class QuadrotorPlant(FmiSlave):
 
     def step(self, t, h):
         plant = self._plant
-        if plant is None:
-            raise SlaveError(self._unavailable)
         T, t1, t2, t3, f1, f2, f3, d1, d2, d3 = self.values[self._inputs_slice]
         try:
             plant.set_time(t)
@@ -227,17 +224,26 @@ class QuadrotorPlant(FmiSlave):
         return (self.start_time, None if plant is None else plant.get_state())
 
     def set_memory(self, memory):
-        # Called with the value store (parameters included) already restored.
-        try:
-            start_time, state = memory
-            self.start_time = start_time
-            if state is None:
-                self._plant = None
-                self._unavailable = "doStep before exitInitializationMode (restored FMU state)"
-                return
-            self._build()
-            self._plant.set_state(state)
-        except Exception as error:  # noqa: BLE001 - nothing may reach pythonfmu
+        # Called with the value store (parameters included) already restored and the model configured;
+        # a state the core plant refuses raises, and the slave base restores the previous state.
+        start_time, state = memory
+        if state is None:
+            if self.phase == "stepping":
+                raise ValueError("a state of a stepping plant without the plant's own state")
             self._plant = None
-            self._unavailable = f"the FMU state could not be restored: {error}"
-            self.fail(f"setFMUstate: {error}")
+            self.start_time = start_time
+            return
+        self._build()
+        self._plant.set_state(state)
+        self.start_time = start_time
+
+    @classmethod
+    def check_memory(cls, memory):
+        if not (isinstance(memory, tuple) and len(memory) == 2):
+            raise ValueError("not a pair (start time, plant state)")
+        start_time, state = memory
+        if isinstance(start_time, bool) or not isinstance(start_time, (int, float)) or not math.isfinite(start_time):
+            raise ValueError(f"start time {start_time!r} is not a finite number")
+        if state is not None and not isinstance(state, tuple):
+            raise ValueError("the plant state is not a tuple")
+        return (float(start_time), state)

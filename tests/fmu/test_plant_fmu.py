@@ -453,7 +453,9 @@ def test_invalid_parameter_fails_initialization_and_refuses_steps(fmu, parameter
         assert errors[0].startswith("exitInitializationMode: ")
         assert p.step(0.0, 1e-3) == DISCARD
         assert p.step(1e-3, 1e-3) == DISCARD
-        assert len(p.messages(DISCARD)) == 2 and named in p.messages(DISCARD)[0]
+        # the configuration failure latches: every step is refused, naming it again
+        refused = p.messages(ERROR)[1:]
+        assert len(refused) == 2 and all("refused" in m and named in m for m in refused), refused
         with pytest.raises(FmuError, match=f"fmi2DoStep.*{named[:4]}") as info:
             p.inst.step(2e-3, 1e-3)
         assert info.value.status == DISCARD
