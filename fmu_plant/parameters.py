@@ -43,11 +43,39 @@ def _positive(name, value):
     return x
 
 
+# Ranges beyond which the numbers describe no vehicle this plant models: they keep every product in
+# the dynamics (m g, J ω, k_f w²) far from overflow and every quotient far from underflow.
+RANGES = {
+    "mass": (1e-6, 1e6, "kg"),
+    "inertia": (1e-12, 1e6, "kg·m²"),
+    "thrust_coefficient": (1e-6, 1e6, ""),
+    "gravity": (0.0, 1e3, "m/s²"),
+    "max_substep": (1e-6, 1.0, "s"),
+    "arm_length": (1e-4, 1e2, "m"),
+    "rotor_thrust_coefficient": (1e-15, 1e3, "N·s²/rad²"),
+    "rotor_torque_coefficient": (1e-18, 1e3, "N·m·s²/rad²"),
+    "rotor_speed": (0.0, 1e6, "rad/s"),
+    "motor_time_constant": (1e-15, 1e2, "s"),  # tiny is fine: the lag is integrated exactly
+    "drag": (0.0, 1e6, ""),
+}
+
+
+def _in_range(name, x, key=None):
+    lo, hi, unit = RANGES[key or name]
+    if not lo <= x <= hi:
+        raise PlantParameterError(f"{name} = {x!r}{' ' + unit if unit else ''} is outside [{lo:g}, {hi:g}]", name, x)
+    return x
+
+
 def _non_negative(name, value):
     x = finite_float(name, value, PlantParameterError)
     if x < 0.0:
         raise PlantParameterError(f"{name} = {x!r} must not be negative", name, value)
     return x
+
+
+def _drag(name, value):
+    return _in_range(name, _non_negative(name, value), "drag")
 
 
 def _not_nan(name, value):
@@ -196,12 +224,15 @@ class PlantParameters:
     def validate(self) -> None:
         """Check every entry and normalise it to its stored form (floats, tuples)."""
         put = object.__setattr__
-        put(self, "mass", _positive("mass", self.mass))
+        put(self, "mass", _in_range("mass", _positive("mass", self.mass)))
         inertia, moments = _inertia(self.inertia)
+        for moment in moments:
+            _in_range("inertia (a principal moment)", moment, "inertia")
         put(self, "inertia", inertia)
         put(self, "principal_moments", moments)
-        put(self, "thrust_coefficient", _positive("thrust_coefficient", self.thrust_coefficient))
-        put(self, "gravity", _non_negative("gravity", self.gravity))
+        put(self, "thrust_coefficient",
+            _in_range("thrust_coefficient", _positive("thrust_coefficient", self.thrust_coefficient)))
+        put(self, "gravity", _in_range("gravity", _non_negative("gravity", self.gravity)))
 
         tmin = -_INF if self.thrust_min is None else _not_nan("thrust_min", self.thrust_min)
         tmax = _INF if self.thrust_max is None else _not_nan("thrust_max", self.thrust_max)
@@ -220,24 +251,25 @@ class PlantParameters:
             put(self, "torque_bound", (_INF, _INF, _INF))
         else:
             put(self, "torque_bound", _triple("torque_bound", self.torque_bound, _bound))
-        put(self, "drag_coefficients", _triple("drag_coefficients", self.drag_coefficients, _non_negative))
+        put(self, "drag_coefficients", _triple("drag_coefficients", self.drag_coefficients, _drag))
         put(
             self,
             "angular_drag_coefficients",
-            _triple("angular_drag_coefficients", self.angular_drag_coefficients, _non_negative),
+            _triple("angular_drag_coefficients", self.angular_drag_coefficients, _drag),
         )
-        put(self, "max_substep", _positive("max_substep", self.max_substep))
+        put(self, "max_substep", _in_range("max_substep", _positive("max_substep", self.max_substep)))
         if not isinstance(self.actuator_model, str) or self.actuator_model not in ACTUATOR_MODELS:
             raise PlantParameterError(
                 f"actuator_model = {self.actuator_model!r} is not one of {list(ACTUATOR_MODELS)}",
                 "actuator_model",
                 self.actuator_model,
             )
-        put(self, "arm_length", _positive("arm_length", self.arm_length))
-        put(self, "rotor_thrust_coefficient", _positive("rotor_thrust_coefficient", self.rotor_thrust_coefficient))
-        put(self, "rotor_torque_coefficient", _positive("rotor_torque_coefficient", self.rotor_torque_coefficient))
-        wmin = _non_negative("rotor_speed_min", self.rotor_speed_min)
-        wmax = finite_float("rotor_speed_max", self.rotor_speed_max, PlantParameterError)
+        put(self, "arm_length", _in_range("arm_length", _positive("arm_length", self.arm_length)))
+        for name in ("rotor_thrust_coefficient", "rotor_torque_coefficient"):
+            put(self, name, _in_range(name, _positive(name, getattr(self, name))))
+        wmin = _in_range("rotor_speed_min", _non_negative("rotor_speed_min", self.rotor_speed_min), "rotor_speed")
+        wmax = _in_range("rotor_speed_max", finite_float("rotor_speed_max", self.rotor_speed_max, PlantParameterError),
+                         "rotor_speed")
         if not wmax > wmin:
             raise PlantParameterError(
                 f"rotor_speed_max = {wmax!r} must be above rotor_speed_min = {wmin!r}",
@@ -246,7 +278,8 @@ class PlantParameters:
             )
         put(self, "rotor_speed_min", wmin)
         put(self, "rotor_speed_max", wmax)
-        put(self, "motor_time_constant", _positive("motor_time_constant", self.motor_time_constant))
+        put(self, "motor_time_constant",
+            _in_range("motor_time_constant", _positive("motor_time_constant", self.motor_time_constant)))
 
     @property
     def hover_thrust(self) -> float:

@@ -21,7 +21,7 @@ from .integrator import make_stepper, substep_count
 from .parameters import PlantParameters
 from .rotations import GIMBAL_LOCK_THRESHOLD, euler_to_quat, matrix_to_euler, quat_to_matrix
 
-__all__ = ["QuadrotorPlant", "PlantOutputs", "STATE_FORMAT", "QUATERNION_NORM_TOLERANCE"]
+__all__ = ["MAX_SUBSTEPS", "QuadrotorPlant", "PlantOutputs", "STATE_FORMAT", "QUATERNION_NORM_TOLERANCE"]
 
 #: Tag and version that open every tuple returned by ``QuadrotorPlant.get_state``.
 STATE_FORMAT = ("quadrotor-plant-state", 1)
@@ -30,6 +30,7 @@ STATE_FORMAT = ("quadrotor-plant-state", 1)
 QUATERNION_NORM_TOLERANCE = 1e-6
 
 _ZERO3 = (0.0, 0.0, 0.0)
+MAX_SUBSTEPS = 100_000  # sub-steps one advance may take (about a second of work): h / max_substep above it is refused
 _isfinite = math.isfinite
 _INF = math.inf
 
@@ -190,6 +191,9 @@ class QuadrotorPlant:
             h = finite_float("h", h)
             if not h > 0.0:
                 raise PlantInputError(f"h = {h!r} must be positive", "h", h)
+        if h > self._h_max * MAX_SUBSTEPS:
+            raise PlantInputError(f"h = {h!r} s is more than {MAX_SUBSTEPS} sub-steps of max_substep = "
+                                  f"{self._h_max!r} s: bounded work per call", "h", h)
         actuator = self._actuator
         previous_inputs = self._inputs
         previous_actuator = () if actuator.time_invariant else actuator.get_state()

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from fmu_plant import PlantInputError, PlantParameterError, PlantParameters, PlantStepError, QuadrotorPlant
+from fmu_plant import PlantInputError, PlantParameterError, PlantParameters, QuadrotorPlant
 from fmu_plant.actuators import (ROTOR_AZIMUTHS, ROTOR_SPIN, RotorActuator, allocation_matrix, hover_rotor_speed,
                                  mixing_matrix, projection_weights)
 from fmu_plant.configuration import make_plant
@@ -319,11 +319,14 @@ def test_state_restores_bit_identically_and_failed_steps_keep_the_rotor_speeds()
         fresh.set_state(state[:-1] + ((1.0, -1.0, 1.0, 1.0),))
     assert fresh.get_state() == first[0]  # a refused state leaves the plant as it was
 
-    wild = rotor_plant(rotor_speed_max=1e200)
-    speeds = wild.rotor_speeds
-    with pytest.raises(PlantStepError):
-        wild.advance(1e-3, G, (1e300, 0.0, 0.0))
-    assert wild.rotor_speeds == speeds and wild.p_W == (0.0, 0.0, 0.0)
+    with pytest.raises(PlantParameterError, match="rotor_speed_max = 1e[+]200 rad/s is outside"):
+        rotor_plant(rotor_speed_max=1e200)  # no rotor spins that fast; the products would overflow
+    plant = rotor_plant()
+    speeds = plant.rotor_speeds
+    for torque in ((math.nan, 0.0, 0.0), (math.inf, 0.0, 0.0)):
+        with pytest.raises(PlantInputError):
+            plant.advance(1e-3, G, torque)
+        assert plant.rotor_speeds == speeds and plant.p_W == (0.0, 0.0, 0.0)
 
 
 # ---------------------------------------------------------------------------- the FMU

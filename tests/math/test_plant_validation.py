@@ -327,3 +327,26 @@ def test_state_is_plain_and_picklable(plant):
 
     assert plain(state)
     assert pickle.loads(pickle.dumps(state)) == state
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("mass", 1e308, "mass = 1e[+]308 kg is outside"),
+    ("mass", 5e-324, "mass = 5e-324 kg is outside"),
+    ("gravity", 1e9, "gravity = 1000000000.0 m/s² is outside"),
+    ("max_substep", 1e-9, "max_substep = 1e-09 s is outside"),
+    ("thrust_coefficient", 1e300, "thrust_coefficient = 1e[+]300 is outside"),
+    ("inertia", ((1e300, 0, 0), (0, 1e300, 0), (0, 0, 1e300)), "inertia [(]a principal moment[)] = 9.99+e[+]299 kg·m² is outside"),
+])
+def test_parameters_outside_any_vehicle_are_refused_by_name(field, value, message):
+    with pytest.raises(PlantParameterError, match=message):
+        PlantParameters(**{field: value})
+
+
+def test_a_step_is_bounded_work():
+    from fmu_plant.plant import MAX_SUBSTEPS
+
+    plant = QuadrotorPlant(PlantParameters(max_substep=1e-4))
+    with pytest.raises(PlantInputError, match=f"more than {MAX_SUBSTEPS} sub-steps"):
+        plant.advance(1e-4 * MAX_SUBSTEPS * 1.01, 0.0, (0.0, 0.0, 0.0))
+    assert plant.p_W == (0.0, 0.0, 0.0)
+    plant.advance(1e-4 * 10, 0.0, (0.0, 0.0, 0.0))  # and an ordinary span still goes
