@@ -18,6 +18,7 @@ from ..references import ReferenceSample
 from .plumbing import FmiSlave, SlaveError, Var, matrix, parameter as _parameter, vector as _vector
 
 DEFAULTS_FILE = "quadrotor_controller_defaults.json"
+WAYPOINTS_MAX_LENGTH = 400_000  # characters: 10,000 rows of 40 (the reference refuses more rows)
 
 
 INPUTS = (
@@ -83,7 +84,8 @@ PARAMETERS = (
        _parameter("trajectory_yaw", "Real", "rad", "Reference yaw at t = 0"),
        _parameter("trajectory_yaw_rate", "Real", "rad/s", "Reference yaw rate"),
        _parameter("waypoints", "String", None,
-                  "Minimum-snap waypoints, rows 't x y z [yaw]' separated by ';' (trajectory = waypoints)")]
+                  "Minimum-snap waypoints, rows 't x y z [yaw]' separated by ';' (trajectory = waypoints)",
+                  max_length=WAYPOINTS_MAX_LENGTH)]
 )
 
 # Output -> the knowns it depends on in initialization mode (InitialUnknowns); parameters

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import atexit
 import shutil
+import tempfile
+import zipfile
 from ctypes import byref, c_double, c_uint
 from pathlib import Path
 from typing import NamedTuple
@@ -31,10 +33,12 @@ from fmpy.fmi2 import (
 )
 
 from ..errors import QuadfmuError
+from .archives import ArchiveError, check_members, extract_all
 from .values import convert_value
 
 __all__ = ["FmuError", "FmuInstance", "LogMessage", "RealPort", "STATUS_NAMES"]
 
+MAX_DESCRIPTION_BYTES = 64 << 20  # a model description of thousands of variables is a few MB
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -68,8 +72,10 @@ def _extract(path: Path) -> str:
     stat = path.stat()
     key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
     if key not in _EXTRACTED:
-        _EXTRACTED[key] = fmpy.extract(str(path))
-        atexit.register(shutil.rmtree, _EXTRACTED[key], True)
+        folder = tempfile.mkdtemp(prefix="quadfmu_fmu_")
+        extract_all(path, folder)  # every member checked for size and ratio, streamed
+        _EXTRACTED[key] = folder
+        atexit.register(shutil.rmtree, folder, True)
     return _EXTRACTED[key]
 
 
@@ -122,6 +128,13 @@ class FmuInstance:
         if not path.is_file():
             raise FmuError(f"no FMU at {path}")
         try:
+            with zipfile.ZipFile(path) as archive:  # fmpy reads the description whole: check its size first
+                check_members(archive, ["modelDescription.xml"], str(path), MAX_DESCRIPTION_BYTES)
+        except (zipfile.BadZipFile, OSError) as error:
+            raise FmuError(f"{path} is not a valid FMU: {error}") from None
+        except ArchiveError as error:
+            raise FmuError(str(error)) from None
+        try:
             self.model_description = fmpy.read_model_description(str(path))
         except Exception as error:  # noqa: BLE001 - fmpy raises many types for a corrupt file
             raise FmuError(f"{path} is not a valid FMU: {error}") from None
@@ -131,8 +144,8 @@ class FmuInstance:
         self.name = instance_name
         try:
             self.unzip_dir = _extract(path)
-        except Exception as error:  # noqa: BLE001 - zipfile raises several types for a corrupt archive
-            raise FmuError(f"{path} cannot be extracted: {error}") from None
+        except ArchiveError as error:
+            raise FmuError(str(error)) from None
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self.messages: list[LogMessage] = []
         _ROUTES.setdefault(instance_name, []).append(self.messages)

@@ -41,6 +41,7 @@ from urllib.parse import unquote, urlsplit
 from lxml import etree
 
 from ..errors import QuadfmuError
+from ..fmi.archives import ArchiveError, extract_members, read_member
 from .experiment import DEFAULT_EXPERIMENT
 from .names import COMMAND, STATE
 
@@ -68,6 +69,7 @@ NS = {
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
 }
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+MAX_XML_BYTES = 16 << 20  # an SSD or SSV of this system is tens of kB
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 KINDS = ("input", "output", "inout", "parameter", "calculatedParameter")
 _SOURCE_KINDS = ("output", "inout", "parameter", "calculatedParameter")  # may start a connection
@@ -196,12 +198,20 @@ class _Source:
         return target.is_file() and target.is_relative_to(self.root.resolve())
 
     def read(self, name: str) -> bytes:
+        """An XML file of the system (SSD, SSV), at most MAX_XML_BYTES of it."""
         if not self.exists(name):
             what = f"{self.path} has no member {name}" if self.zip else f"{self.root / name} does not exist"
             raise SspError(what)
         try:
-            return self.zip.read(name) if self.zip is not None else (self.root / name).read_bytes()
-        except (OSError, zipfile.BadZipFile, zipfile.LargeZipFile) as error:
+            if self.zip is not None:
+                return read_member(self.zip, name, str(self.path), MAX_XML_BYTES)
+            path = self.root / name
+            if path.stat().st_size > MAX_XML_BYTES:
+                raise SspError(f"{path}: {path.stat().st_size} bytes, more than {MAX_XML_BYTES} for an SSP file")
+            return path.read_bytes()
+        except ArchiveError as error:
+            raise SspError(str(error)) from None
+        except OSError as error:
             raise SspError(f"{self.label(name)} cannot be read: {_one_line(error)}") from None
 
 
@@ -297,13 +307,23 @@ def _bindings(element, owner: str, source: _Source, qualify) -> list[tuple[str, 
 def unpack(system: "System", path, into) -> tuple[Path, dict[str, Path]]:
     """(folder holding the system's files, component -> FMU path) for a system read from ``path``.
 
-    An archive is extracted into ``into`` (read_system has refused sources outside it); an .ssd
-    file or a folder is used where it is.
+    Of an archive, only what a run reads is extracted into ``into``: the SSD, the components'
+    FMUs and the parameter sets (``parameters/*.ssv``), each checked for size and compression
+    ratio and streamed (read_system has refused sources outside the archive). An .ssd file or a
+    folder is used where it is.
     """
     path = Path(path)
     if zipfile.is_zipfile(path):
-        with zipfile.ZipFile(path) as archive:
-            archive.extractall(into)
+        try:
+            with zipfile.ZipFile(path) as archive:
+                names = {SSD_NAME} | {c.source for c in system.components.values()}
+                names |= {n for n in archive.namelist() if n.startswith("parameters/") and n.endswith(".ssv")
+                          and "/" not in n[len("parameters/"):]}
+                extract_members(archive, sorted(names), into, str(path))
+        except ArchiveError as error:
+            raise SspError(str(error)) from None
+        except (zipfile.BadZipFile, OSError) as error:
+            raise SspError(f"{path} cannot be extracted: {_one_line(error)}") from None
         root = Path(into)
     else:
         root = path.parent if path.is_file() else path
