@@ -110,6 +110,21 @@ class _Interrupt:
             signal.signal(s, handler)
 
 
+class _TerminateAsInterrupt:
+    """SIGTERM, while installed, stops the sweep the way Ctrl-C does (KeyboardInterrupt in the main thread)."""
+
+    @staticmethod
+    def _interrupt(*_):
+        raise KeyboardInterrupt
+
+    def __enter__(self):
+        self._previous = signal.signal(signal.SIGTERM, self._interrupt)
+        return self
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGTERM, self._previous)
+
+
 # ---------------------------------------------------------------------------------------------- commands
 def simulate(args) -> int:
     from tqdm import tqdm
@@ -179,9 +194,10 @@ def sweep(args) -> int:
     if ssp is None and load_spec(args.spec).ssp is None:
         ssp = default_system()
     try:
-        result = run_sweep(args.spec, args.output, ssp=ssp, scheduler=args.scheduler, workers=args.workers,
-                           resume=args.resume, overwrite=args.overwrite,
-                           progress=False if args.no_progress else None, timeout=args.timeout)
+        with _TerminateAsInterrupt():
+            result = run_sweep(args.spec, args.output, ssp=ssp, scheduler=args.scheduler, workers=args.workers,
+                               resume=args.resume, overwrite=args.overwrite,
+                               progress=False if args.no_progress else None, timeout=args.timeout)
     except KeyboardInterrupt:
         print("quadfmu: interrupted; the finished runs are in the table (--resume adds the others)",
               file=sys.stderr)

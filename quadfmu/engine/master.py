@@ -43,7 +43,7 @@ from typing import Callable, Iterable, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from ..errors import QuadfmuError
-from ..fmi import FmuError, FmuInstance
+from ..fmi import FmuError, FmuInstance, ValueTypeError
 from .recorders import Recorder
 
 __all__ = ["MAX_STEPS", "ORDERS", "Master", "RunOutcome", "SimulationError", "StepGrid", "step_grid"]
@@ -311,7 +311,7 @@ class Master:
             for name in order:
                 for link in self._links[name]:
                     link.transfer()
-        except (FmuError, TypeError, KeyError) as error:
+        except (FmuError, ValueTypeError, KeyError) as error:
             raise SimulationError(f"initialization failed: {str(error).strip(chr(39))}") from None
 
         appenders = [r.append for r in recorders]

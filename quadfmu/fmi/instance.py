@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import atexit
 import shutil
-import tempfile
 import zipfile
 from ctypes import byref, c_double, c_uint
 from pathlib import Path
@@ -34,6 +33,7 @@ from fmpy.fmi2 import (
 
 from ..errors import QuadfmuError
 from .archives import ArchiveError, check_members, extract_all
+from .tempdirs import private_folder
 from .values import convert_value
 
 __all__ = ["FmuError", "FmuInstance", "LogMessage", "RealPort", "STATUS_NAMES"]
@@ -72,7 +72,7 @@ def _extract(path: Path) -> str:
     stat = path.stat()
     key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
     if key not in _EXTRACTED:
-        folder = tempfile.mkdtemp(prefix="quadfmu_fmu_")
+        folder = private_folder("fmu")
         extract_all(path, folder)  # every member checked for size and ratio, streamed
         _EXTRACTED[key] = folder
         atexit.register(shutil.rmtree, folder, True)
@@ -189,7 +189,7 @@ class FmuInstance:
 
     # ------------------------------------------------------------------ values
     def set_values(self, values: dict) -> None:
-        """Set variables by name, each converted to its declared type (TypeError if it cannot be)."""
+        """Set variables by name, each converted to its declared type (ValueTypeError if it cannot be)."""
         groups: dict[str, tuple[list, list]] = {}
         for name, value in values.items():
             var = self.variables.get(name)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
-from ..fmi import convert_value
+from ..fmi import ValueTypeError, convert_value
 from ..system import SspError, open_system
 from .spec import WIND, Spec, SpecError, Value, _fail, _number
 from .wind import WIND_DEFAULTS
@@ -202,7 +202,7 @@ def prepare(spec: Spec, ssp: Path) -> Prepared:
                 _fail(where, f"[{table}] {name!r} = {x!r} must be a number >= 0")
             try:
                 convert_value(name, kind, value.convert(x))
-            except TypeError as error:
+            except ValueTypeError as error:
                 _fail(where, f"[{table}] {error}")
         return kind
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from .cases import prepare
 from .runner import WarmSystem, simulate_case
-from .spec import ID_COLUMNS, METRICS, SpecError, parse_spec
+from .spec import DIGEST_COLUMN, ID_COLUMNS, METRICS, SpecError, parse_spec
 from .table import read_table, sidecar
 
 __all__ = ["write_report"]
@@ -32,7 +32,7 @@ MAX_GROUPS = 6
 
 
 def _swept(columns: list[str]) -> list[str]:
-    return [c for c in columns if c not in ID_COLUMNS and c not in METRICS]
+    return [c for c in columns if c not in ID_COLUMNS and c not in METRICS and c != DIGEST_COLUMN]
 
 
 def _numeric(values) -> bool:

@@ -32,7 +32,6 @@ import math
 import os
 import shutil
 import signal
-import tempfile
 import threading
 import time
 import uuid
@@ -42,6 +41,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..engine import ArrayRecorder, Master, SimulationError
+from ..fmi.tempdirs import private_folder
 from ..system import read_system, unpack
 from ..system.names import vector
 from .cases import CONTROLLER, PLANT, Prepared, prepare
@@ -75,7 +75,7 @@ class WarmSystem:
     """The components of one SSP, instantiated once by a :class:`~quadfmu.engine.Master` and run again and again."""
 
     def __init__(self, ssp: Path | SspPayload):
-        self._tmp = tempfile.mkdtemp(prefix="quadfmu_runner_")
+        self._tmp = str(private_folder("runner"))
         atexit.register(shutil.rmtree, self._tmp, True)
         if isinstance(ssp, SspPayload):
             path = Path(self._tmp) / "system.ssp"
@@ -186,7 +186,7 @@ def _client(scheduler: str | None, workers: int | None, timeout: float):
     if scheduler:
         try:
             client = Client(scheduler, timeout=f"{timeout}s")
-        except (OSError, TimeoutError) as error:
+        except (OSError, TimeoutError, ValueError, TypeError) as error:  # ValueError: not an address
             raise SpecError(f"cannot reach the scheduler {scheduler}: {' '.join(str(error).split())}") from None
         try:
             client.wait_for_workers(1, timeout=timeout)
@@ -205,7 +205,7 @@ def _client(scheduler: str | None, workers: int | None, timeout: float):
     try:
         with dask.config.set({"distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.ERROR)  # a free port: never a clash
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
@@ -244,7 +244,6 @@ def run_sweep(spec_path, table=None, *, ssp=None, scheduler: str | None = None, 
     pending = (run for run in range(spec.total_runs) if run not in out.done)
     result = SweepResult(table, spec.total_runs, skipped, 0, 0, 0.0, 0.0, 0)
     if skipped == spec.total_runs:
-        out.close()
         return result
     bar = tqdm(total=spec.total_runs, initial=skipped, unit="run", desc="sweep", dynamic_ncols=True,
                disable=not (progress if progress is not None else os.isatty(2)))
@@ -253,6 +252,7 @@ def run_sweep(spec_path, table=None, *, ssp=None, scheduler: str | None = None, 
     in_flight: dict = {}
     try:
         client, cluster = _client(scheduler, workers, timeout)
+        out.open()  # only now: a sweep that cannot start leaves no table
         result.workers = len(client.nthreads())
         result.startup = time.perf_counter() - began
         began = time.perf_counter()

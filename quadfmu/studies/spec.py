@@ -69,7 +69,7 @@ import numpy as np
 
 from ..errors import QuadfmuError
 
-__all__ = ["CRITERIA_DEFAULTS", "DISTRIBUTIONS", "ID_COLUMNS", "METRICS", "MAX_RUNS", "MAX_SPEC_BYTES", "UNITS",
+__all__ = ["CRITERIA_DEFAULTS", "DIGEST_COLUMN", "DISTRIBUTIONS", "ID_COLUMNS", "METRICS", "MAX_RUNS", "MAX_SPEC_BYTES", "UNITS",
            "WIND", "Axis", "Spec", "SpecError", "Value", "load_spec", "parse_spec"]
 
 WIND = "wind"
@@ -83,6 +83,7 @@ METRICS = ("success", "reason", "rms_position_error", "max_position_error", "fin
            "max_thrust", "thrust_bound", "max_torque", "lyapunov_monotone", "lyapunov_ratio", "simulated_time",
            "wall_time")
 ID_COLUMNS = ("run", "sample", "point")
+DIGEST_COLUMN = "spec"  # the last column: the digest of the SPEC that made the row
 MAX_SPEC_BYTES = 1 << 20  # a SPEC is a few kB; anything near this is not one
 MAX_RUNS = 1_000_000  # runs of one sweep: a million runs of a few seconds is weeks of machine time
 
@@ -161,7 +162,7 @@ class Spec:
         return hashlib.sha256(json.dumps(raw, sort_keys=True).encode()).hexdigest()[:16]
 
     def columns(self) -> list[str]:
-        return list(ID_COLUMNS) + [a.column for a in self.axes] + list(self.random) + list(METRICS)
+        return list(ID_COLUMNS) + [a.column for a in self.axes] + list(self.random) + list(METRICS) + [DIGEST_COLUMN]
 
 
 def _fail(where: str, message: str):
@@ -308,7 +309,7 @@ def parse_spec(raw: dict, path, *, ssp: Path | None = None) -> Spec:
         if isinstance(item, dict) and item and all(isinstance(v, dict) for v in item.values()) \
                 and "values" not in item:
             # an axis of named cases
-            if name in seen or name in ID_COLUMNS or name in METRICS:
+            if name in seen or name in ID_COLUMNS or name in METRICS or name == DIGEST_COLUMN:
                 _fail(where, f"[grid] axis name {name!r} is taken")
             entries = []
             for label, case in item.items():

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .spec import ID_COLUMNS, Spec, SpecError
+from .spec import DIGEST_COLUMN, ID_COLUMNS, Spec, SpecError
 
 __all__ = ["ResultTable", "read_table", "sidecar"]
 
@@ -61,7 +61,16 @@ def _parse(text: str):
 def read_table(path) -> tuple[list[str], list[dict]]:
     """(columns, rows) of a sweep table; rows cut short (a killed sweep's last line) are left out."""
     path = Path(path)
-    with path.open(newline="") as f:
+    try:
+        return _read_table(path)
+    except UnicodeDecodeError:
+        raise SpecError(f"{path} is not a sweep table (not UTF-8 text)") from None
+    except csv.Error as error:
+        raise SpecError(f"{path} is not a sweep table: {error}") from None
+
+
+def _read_table(path: Path) -> tuple[list[str], list[dict]]:
+    with path.open(newline="", encoding="utf-8") as f:
         reader = csv.reader(f)
         header = next(reader, None)
         if not header or header[: len(ID_COLUMNS)] != list(ID_COLUMNS):
@@ -70,7 +79,7 @@ def read_table(path) -> tuple[list[str], list[dict]]:
         for fields in reader:
             if len(fields) != len(header) or not fields[0].isdigit():
                 continue
-            rows.append({name: _parse(x) for name, x in zip(header, fields)})
+            rows.append({name: x if name == DIGEST_COLUMN else _parse(x) for name, x in zip(header, fields)})
     return header, rows
 
 
@@ -81,20 +90,40 @@ def sidecar(table: Path) -> Path:
 
 
 class ResultTable:
-    """A CSV table the rows are appended to, flushed row by row."""
+    """A CSV table the rows are appended to, flushed row by row.
+
+    Every row carries the digest of the SPEC that made it (column ``spec``), so a table from
+    another SPEC is refused on ``--resume`` even without its ``.spec.json``. Creating the object
+    only checks; :meth:`open` writes, once the sweep can run (a sweep that cannot reach its
+    scheduler leaves no table behind).
+    """
 
     def __init__(self, path: Path, columns: list, spec: Spec, ssp: Path, *, resume: bool, overwrite: bool):
-        self.path = path
+        self.path = Path(path)
+        self.columns = columns
+        self.spec, self.ssp = spec, ssp
         self.done: set = set()
-        meta = sidecar(path)
+        self._kept: list = []
+        self._file = None
+        path = self.path
+        if path.is_dir():
+            raise SpecError(f"{path} is a folder, not a table")
         if path.exists() and not (resume or overwrite):
             raise SpecError(f"{path} exists: pass --resume to add the missing runs or --overwrite to start again")
         if path.exists() and resume:
             header, rows = read_table(path)
             if header != columns:
                 raise SpecError(f"{path} has other columns than this SPEC's runs: it was made by another SPEC")
+            foreign = {row.get(DIGEST_COLUMN) for row in rows} - {spec.digest}
+            if foreign:
+                raise SpecError(f"{path} holds runs of another SPEC (digest {sorted(map(str, foreign))[0]}, this "
+                                f"one {spec.digest}); use --overwrite to start again")
+            meta = sidecar(path)
             if meta.exists():
-                digest = json.loads(meta.read_text()).get("digest")
+                try:
+                    digest = json.loads(meta.read_text(encoding="utf-8")).get("digest")
+                except (ValueError, UnicodeDecodeError, AttributeError):
+                    digest = None
                 if digest != spec.digest:
                     raise SpecError(f"{path} was made by another SPEC (digest {digest}, this one {spec.digest}); "
                                     "use --overwrite to start again")
@@ -102,32 +131,41 @@ class ResultTable:
             for row in rows:
                 unique.setdefault(row["run"], row)
             self.done = set(unique)
+            self._kept = list(unique.values())
+        self._resume = resume and path.exists()
+
+    def open(self) -> None:
+        path, columns = self.path, self.columns
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if self._resume:
             # rewrite without a cut-short last line, then append
             tmp = path.with_name(path.name + ".tmp")
-            with tmp.open("w", newline="") as f:
+            with tmp.open("w", newline="", encoding="utf-8") as f:
                 writer = csv.writer(f)
                 writer.writerow(columns)
-                for row in unique.values():
+                for row in self._kept:
                     writer.writerow([_format(row[c]) for c in columns])
             os.replace(tmp, path)
-            self._file = path.open("a", newline="")
+            self._file = path.open("a", newline="", encoding="utf-8")
         else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = path.open("w", newline="")
+            self._file = path.open("w", newline="", encoding="utf-8")
             csv.writer(self._file).writerow(columns)
         self._file.flush()
         self._csv = csv.writer(self._file)
-        self.columns = columns
         try:
-            relative = os.path.relpath(Path(ssp).resolve(), path.parent.resolve())
+            relative = os.path.relpath(Path(self.ssp).resolve(), path.parent.resolve())
         except ValueError:
-            relative = str(Path(ssp).resolve())
-        meta.write_text(json.dumps({"spec": spec.raw, "spec_path": str(spec.path), "ssp": relative,
-                                    "digest": spec.digest}, indent=1, default=str) + "\n")
+            relative = str(Path(self.ssp).resolve())
+        sidecar(path).write_text(json.dumps({"spec": self.spec.raw, "spec_path": str(self.spec.path),
+                                             "ssp": relative, "digest": self.spec.digest}, indent=1, default=str)
+                                 + "\n", encoding="utf-8")
 
     def write(self, row: dict):
+        row = dict(row, **{DIGEST_COLUMN: self.spec.digest})
         self._csv.writerow([_format(row.get(c)) for c in self.columns])
         self._file.flush()
 
     def close(self):
-        self._file.close()
+        if self._file is not None:
+            self._file.close()
+            self._file = None

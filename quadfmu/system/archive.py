@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import tempfile
+import shutil
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, NamedTuple
 
+from ..fmi.tempdirs import private_folder
 from .parameter_sets import resolve_parameter_sets
 from .ssp import System, read_system, unpack
 
@@ -30,6 +31,9 @@ class SystemFiles(NamedTuple):
 def open_system(path) -> Iterator[SystemFiles]:
     path = Path(path)
     system = read_system(path)
-    with tempfile.TemporaryDirectory(prefix="quadfmu_system_") as tmp:
-        root, fmus = unpack(system, path, tmp)
+    folder = private_folder("system")
+    try:
+        root, fmus = unpack(system, path, folder)
         yield SystemFiles(path, system, root, fmus)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)

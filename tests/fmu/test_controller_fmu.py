@@ -164,9 +164,12 @@ def test_bad_measurements_refuse_the_step(controller):
     c.initialize()
     state = tilted_state()
     state[1] = math.nan
-    with pytest.raises(FmuError, match=r"position\[2\] = nan is not finite"):
-        c.set_values(dict(zip(STATE, state)))
+    c.real_port(STATE).set(state)  # the raw fmi2SetReal: the host side would refuse the NaN itself
+    assert any("position[2] = nan is not finite" in m.message for m in c.errors()), c.messages
     assert c.do_step(0.0, 0.001) == DISCARD
+    state[1] = 0.0  # a good value again: the steps go on
+    c.real_port(STATE).set(state)
+    assert c.do_step(0.0, 0.001) == 0
     c = controller("skewed")
     c.initialize()
     state = tilted_state()

@@ -468,10 +468,12 @@ def test_nan_input_is_refused_naming_the_input(open_plant):
     p = open_plant("nan_input")
     assert p.step(0.0, 1e-3, {"thrust": G}) == OK
     before = p.output_list()
-    with pytest.raises(FmuError, match=r"torque\[2\] = nan is not finite"):
-        p.inst.set_values({"torque[2]": math.nan})
+    p.inst.real_port(["torque[2]"]).set([math.nan])  # the raw fmi2SetReal: the host side would refuse it
+    assert any("torque[2] = nan is not finite" in m for m in p.messages(ERROR))
     assert p.step(1e-3, 1e-3) == DISCARD
     assert p.output_list() == before
+    p.inst.real_port(["torque[2]"]).set([0.0])  # a good value again: the steps go on
+    assert p.step(1e-3, 1e-3) == OK
 
 
 def test_non_finite_state_is_refused_and_reported_at_the_given_time(open_plant):

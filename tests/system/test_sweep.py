@@ -309,7 +309,12 @@ def test_resume_after_a_killed_sweep(system_ssp, tmp_path):
     assert run_sweep(spec, table, resume=True, progress=False).ran == 0
     # another SPEC cannot resume this table
     other = write_spec(tmp_path / "o.toml", system_ssp, runs=12, stop_time=4.0, seed=99)
-    with pytest.raises(SpecError, match="made by another SPEC"):
+    copied = tmp_path / "copied" / "k2.csv"  # the table alone, without its .spec.json
+    copied.parent.mkdir()
+    copied.write_bytes(table.read_bytes())
+    with pytest.raises(SpecError, match="holds runs of another SPEC"):
+        run_sweep(other, copied, workers=1, resume=True, progress=False)
+    with pytest.raises(SpecError, match="another SPEC"):
         run_sweep(other, table, resume=True, progress=False)
 
 
@@ -328,7 +333,7 @@ def test_ctrl_c_stops_the_sweep_and_its_workers(system_ssp, tmp_path):
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait(timeout=30)
-    assert process.returncode == 130
+    assert process.returncode == 130, (process.returncode, out[-2000:], err[-3000:])
     assert err.strip().splitlines() == ["quadfmu: interrupted; the finished runs are in the table (--resume adds "
                                         "the others)"], err
     assert _group_gone(process.pid)
