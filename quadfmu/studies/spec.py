@@ -249,6 +249,8 @@ def load_spec(path, *, ssp: Path | None = None) -> Spec:
         raise SpecError(f"{where}: {error}") from None
     except tomllib.TOMLDecodeError as error:
         raise SpecError(f"{where}: not valid TOML: {' '.join(str(error).split())}") from None
+    except RecursionError:
+        raise SpecError(f"{where}: not a SPEC: nested too deeply") from None
     return parse_spec(raw, path, ssp=ssp)
 
 

@@ -1,0 +1,149 @@
+"""Property-based fuzzing of every FMI entry point of both FMUs: no call order, type, reference or value kills the host.
+
+Hypothesis draws programs of FMI calls: lifecycle calls in any order, getters
+and setters of every type on any value reference (unknown ones included),
+values such as NaN, inf, 1e308 and subnormals, step sizes and times of any
+sign and size, and FMU states taken, restored, freed, serialized, mutated,
+truncated, forged and deserialized. Each program runs in a child process
+(fuzz_host.py) where a crash is possible; a crash or a hang fails the case and
+names it, and the child is started again for the next one. Every case
+asserts that the process survives, that no call returns fmi2Fatal, and that
+after every doStep that returned fmi2OK the outputs are finite.
+"""
+
+import json
+import os
+import select
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+HOST = Path(__file__).with_name("fuzz_host.py")
+TIMEOUT = 60.0  # s for one program: a hang is a failure
+EXAMPLES = int(os.environ.get("QUADFMU_FUZZ_EXAMPLES", "60"))
+FATAL = 4
+
+
+class Child:
+    """The fuzz host process for one FMU, restarted after a crash."""
+
+    def __init__(self, fmu: Path):
+        self.fmu = fmu
+        self.process = None
+
+    def start(self):
+        self.process = subprocess.Popen([sys.executable, str(HOST), str(self.fmu)], stdin=subprocess.PIPE,
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        ready = json.loads(self._line())
+        self.variables = ready["ready"]
+
+    def _line(self) -> str:
+        readable, _, _ = select.select([self.process.stdout], [], [], TIMEOUT)
+        if not readable:
+            self.process.kill()
+            raise AssertionError("the FMU hung: no answer within the time limit")
+        line = self.process.stdout.readline()
+        if not line:
+            code = self.process.wait(timeout=10)
+            error = self.process.stderr.read()[-3000:]
+            self.process = None
+            raise AssertionError(f"the host process died (exit {code}): {error}")
+        return line
+
+    def run(self, program: list) -> dict:
+        if self.process is None:
+            self.start()
+        self.process.stdin.write(json.dumps(program) + "\n")
+        self.process.stdin.flush()
+        try:
+            return json.loads(self._line())
+        except AssertionError:
+            self.process = None
+            raise
+
+    def close(self):
+        if self.process is not None:
+            self.process.stdin.close()
+            self.process.wait(timeout=30)
+
+
+@pytest.fixture(scope="module", params=["QuadrotorController", "QuadrotorPlant"])
+def child(request, fmu_dir):
+    host = Child(fmu_dir / f"{request.param}.fmu")
+    host.start()
+    yield host
+    host.close()
+
+
+REAL = st.one_of(st.sampled_from([0.0, 1.0, -1.0, 1e-3, 9.81, float("nan"), float("inf"), -float("inf"), 1e308,
+                                  -1e308, 5e-324, -5e-324, 2.2e-308]),
+                 st.floats(allow_nan=True, allow_infinity=True))
+TIME = st.one_of(st.sampled_from([0.0, 1e-3, 0.5, 1e9, -1.0, float("nan"), float("inf")]), st.floats())
+STEP = st.one_of(st.sampled_from([1e-3, 1e-3, 1e-3, 0.01, 0.0, -1e-3, 5e-324, float("nan"), float("inf"), 10.0,
+                                  10.0000001, 1e9]), st.floats())
+TEXT = st.one_of(st.sampled_from(["", "sqrt", "tanh", "internal", "external", "hover", "circle", "figure8",
+                                  "waypoints", "ideal", "rotors", "0 0 0 1; 4 1 1 1.5", "0 0 0 1; 0 0 0 1",
+                                  "%s%n%d", "\u00e9\u4e2d", "x" * 300, "1;" * 2000]),
+                 st.text(max_size=40))
+
+
+def _vrs(n):
+    return st.lists(st.one_of(st.integers(0, n - 1), st.integers(0, n - 1),
+                              st.sampled_from([n, n + 7, 2**31 - 1, 2**31, 2**32 - 1])), min_size=1, max_size=6)
+
+
+def _call(n):
+    vrs = _vrs(n)
+    return st.one_of(
+        st.tuples(st.just("setup"), TIME),
+        st.just(("enter",)), st.just(("exit",)), st.just(("enter",)), st.just(("exit",)),
+        st.tuples(st.just("step"), TIME, STEP), st.tuples(st.just("step"), st.just(0.0), st.just(1e-3)),
+        st.tuples(st.sampled_from(["getReal", "getInteger", "getBoolean", "getString"]), vrs),
+        st.tuples(st.just("setReal"), vrs, st.lists(REAL, min_size=1, max_size=6)),
+        st.tuples(st.just("setInteger"), vrs, st.lists(st.integers(-2**31, 2**31 - 1), min_size=1, max_size=6)),
+        st.tuples(st.just("setBoolean"), vrs, st.lists(st.integers(0, 1), min_size=1, max_size=6)),
+        st.tuples(st.just("setString"), vrs, st.lists(TEXT, min_size=1, max_size=4)),
+        st.just(("getState",)),
+        st.tuples(st.sampled_from(["setState", "freeState", "serialize"]), st.integers(0, 7)),
+        st.tuples(st.just("deserialize"), st.just("blob"), st.integers(0, 7)),
+        st.tuples(st.just("deserialize"), st.just("mutated"),
+                  st.tuples(st.integers(0, 7), st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255)),
+                                                        max_size=4), st.integers(0, 50))),
+        st.tuples(st.just("deserialize"), st.just("forged"),
+                  st.sampled_from(["", "{", "[1,2,3]", "{\"set\":[[1]]}", "null", "[" * 5000 + "]" * 5000,
+                                   '{"format":"quadfmu-fmu-state","version":2}', "\udcff", "1e999"])),
+        st.just(("reset",)), st.just(("terminate",)),
+    )
+
+
+def _programs(n):
+    start = st.lists(_call(n), min_size=1, max_size=30)
+    # half of them first go the usual way, so that stepping and states are reached often
+    usual = st.tuples(st.just([["setup", 0.0], ["enter"], ["exit"], ["step", 0.0, 1e-3]]), start).map(
+        lambda pair: pair[0] + [list(c) for c in pair[1]])
+    return st.one_of(start.map(lambda calls: [list(c) for c in calls]), usual)
+
+
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=os.environ.get("QUADFMU_FUZZ_RANDOM") is None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
+                                 HealthCheck.data_too_large])
+@given(data=st.data())
+def test_no_call_kills_the_host_or_returns_fatal(child, data):
+    program = data.draw(_programs(child.variables), label="program")
+    result = child.run(program)
+    assert FATAL not in result["statuses"], (program, result)
+    assert result["nonfinite"] == [], (program, result)
+
+
+def test_the_corpus_of_bad_state_blobs_is_refused(child):
+    corpus = Path(__file__).resolve().parents[1] / "data" / "states"
+    for blob in sorted(corpus.glob("*.json")):
+        program = [["setup", 0.0], ["enter"], ["exit"], ["step", 0.0, 1e-3], ["getState"],
+                   ["deserialize", "forged", blob.read_text(encoding="utf-8", errors="surrogateescape")],
+                   ["setState", 1], ["step", 1e-3, 1e-3]]
+        result = child.run(program)
+        assert FATAL not in result["statuses"] and result["statuses"][-1] == 0, (blob.name, result)
