@@ -129,8 +129,8 @@ class _TerminateAsInterrupt:
 def simulate(args) -> int:
     from tqdm import tqdm
 
-    from .engine import ArrayRecorder, CsvRecorder, Master
-    from .studies.metrics import summarize
+    from .engine import CsvRecorder, Master
+    from .studies.metrics import MetricsRecorder
     from .system import open_system
 
     output = Path(args.output)
@@ -145,13 +145,13 @@ def simulate(args) -> int:
         if stop is None:
             raise UsageError("no stop time: give --stop-time")
         parameters = files.parameters(args.parameter_set, _overrides(args.set))
-        memory = ArrayRecorder()
+        metrics = MetricsRecorder()  # streamed, like the CSV: memory stays flat however long the run
         with Master(files.system, files.fmus, order=args.order) as master, _Interrupt() as interrupt, \
                 tqdm(total=stop - (start or 0.0), unit="s", unit_scale=True, desc="simulate", dynamic_ncols=True,
                      disable=not sys.stderr.isatty(),
                      bar_format="{l_bar}{bar}| {n:.3f}/{total:g} s [{elapsed}<{remaining}]") as bar:
             outcome = master.run(parameters, stop_time=stop, step=step, start_time=start or 0.0,
-                                 output_interval=args.output_interval, recorders=[CsvRecorder(output), memory],
+                                 output_interval=args.output_interval, recorders=[CsvRecorder(output), metrics],
                                  progress=lambda t, _: bar.update(t - (start or 0.0) - bar.n),
                                  stop_requested=lambda: interrupt.requested)
     if outcome.stopped:
@@ -159,13 +159,14 @@ def simulate(args) -> int:
               f"{output}", file=sys.stderr)
         return EXIT_INTERRUPTED
     print(f"results: {output}")
-    for line in summarize(memory.result()).lines():
+    for line in metrics.summary().lines():
         print(line)
     if not args.no_plot:
+        from .engine import read_results
         from .studies.plots import plot_result
 
         sets = args.parameter_set or list(files.system.parameter_sets)
-        plot = plot_result(memory.result(), args.plot, title=f"{ssp_path.name}: {' + '.join(sets)}")
+        plot = plot_result(read_results(output), args.plot, title=f"{ssp_path.name}: {' + '.join(sets)}")
         print(f"plot: {plot}")
     return 0
 

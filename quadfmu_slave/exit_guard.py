@@ -38,12 +38,12 @@ _last_adds = -1  # dlpi_adds when the loaded objects were last scanned
 _disabled = False
 
 
-def guard_pythonfmu_exit() -> int:
-    """Register every newly loaded pythonfmu binary's finalizer to run first at exit; return how many."""
-    global _last_adds, _disabled
-    if _disabled or not sys.platform.startswith("linux"):
-        return 0
-    try:
+_TYPES: list = []  # (the dl_phdr_info structure, the callback type, libc), made once: ctypes caches
+# the pointer type of every structure class for good, so a class made per call would leak per call
+
+
+def _types():
+    if not _TYPES:
         import ctypes
 
         class DlPhdrInfo(ctypes.Structure):
@@ -53,7 +53,19 @@ def guard_pythonfmu_exit() -> int:
 
         callback_type = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(DlPhdrInfo), ctypes.c_size_t,
                                          ctypes.c_void_p)
-        libc = ctypes.CDLL(None, use_errno=True)
+        _TYPES.extend([DlPhdrInfo, callback_type, ctypes.CDLL(None, use_errno=True)])
+    return _TYPES
+
+
+def guard_pythonfmu_exit() -> int:
+    """Register every newly loaded pythonfmu binary's finalizer to run first at exit; return how many."""
+    global _last_adds, _disabled
+    if _disabled or not sys.platform.startswith("linux"):
+        return 0
+    try:
+        import ctypes
+
+        DlPhdrInfo, callback_type, libc = _types()
         names: list[bytes] = []
         adds = [0]
 
