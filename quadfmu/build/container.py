@@ -312,6 +312,13 @@ def _fix_container_configuration(fmu: Path) -> None:
     """
     with zipfile.ZipFile(fmu) as zin:
         entries = [(info, zin.read(info)) for info in zin.infolist()]
+    # The container runs on a platform only if every FMU inside it does: ship only those binaries.
+    nested: dict[str, set] = {}
+    for info, _ in entries:
+        parts = info.filename.split("/")
+        if len(parts) > 4 and parts[0] == "resources" and parts[2] == "binaries" and parts[4]:
+            nested.setdefault(parts[1], set()).add(parts[3])
+    platforms = set.intersection(*nested.values()) if nested else set()
     patched = []
     for info, data in entries:
         if info.filename == _CONFIGURATION:
@@ -324,6 +331,8 @@ def _fix_container_configuration(fmu: Path) -> None:
             data = json.dumps(configuration, indent=4, ensure_ascii=False).encode("utf-8")
         elif info.filename.endswith(".zip") and "/" not in info.filename:
             continue  # never ship an archive of the archive
+        elif info.filename.startswith("binaries/") and info.filename.split("/")[1] not in platforms:
+            continue  # a platform that one of the nested FMUs has no binary for
         patched.append((info, data))
     if not any(info.filename == _CONFIGURATION for info, _ in patched):
         raise ValueError(f"{fmu} has no {_CONFIGURATION}")

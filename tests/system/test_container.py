@@ -80,6 +80,9 @@ def test_container_interface(closed_loop_fmu):
     assert float(variables["position_start[1]"].start) == 3.0
     assert variables["position[1]"].unit == "m" and variables["thrust"].unit == "N"
 
+    # only the platforms both nested FMUs have binaries for (pythonfmu: Linux and Windows, not macOS)
+    names = zipfile.ZipFile(closed_loop_fmu).namelist()
+    assert {n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") == 2} == {"linux64", "win64"}
     configuration = json.loads(zipfile.ZipFile(closed_loop_fmu).read("resources/container.json"))
     assert [c["name"] for c in configuration["components"]] == ["controller", "plant"]
     assert configuration["fixedStepSize"] == H and configuration["parallelDoStep"] is False

@@ -1,0 +1,24 @@
+"""Build outputs as other users and tools expect them: complete, and readable as the umask says."""
+
+import os
+import stat
+
+import pytest
+
+from quadfmu.build import build_all
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o002])
+def test_build_outputs_respect_the_umask(tmp_path, umask):
+    previous = os.umask(umask)
+    try:
+        paths = build_all(tmp_path / "dist")
+    finally:
+        os.umask(previous)
+    assert [p.name for p in paths] == ["QuadrotorController.fmu", "QuadrotorPlant.fmu", "QuadrotorSystem.ssp",
+                                       "QuadrotorClosedLoop.fmu"]
+    for path in paths:
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, path.name
+    assert sorted(p.name for p in (tmp_path / "dist").iterdir()) == sorted(p.name for p in paths)  # no partial file
