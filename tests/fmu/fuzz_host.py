@@ -121,7 +121,8 @@ def run(path: str, program: list, n: int) -> dict:
             if state is not None:
                 fn("fmi2FreeFMUstate")(c, byref(state))
         inst.free()
-    return {"statuses": statuses, "nonfinite": nonfinite, "messages": len(inst.messages)}
+    return {"statuses": statuses, "nonfinite": nonfinite,
+            "messages": [[m.status, m.message[:300]] for m in inst.messages[:200]]}
 
 
 def main():
