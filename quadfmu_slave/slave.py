@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import json
 import math
+from operator import itemgetter
 from pathlib import Path
 
 from pythonfmu import Fmi2Slave
@@ -113,9 +114,10 @@ class FmiSlave(Fmi2Slave):
         self.phase = "instantiated"
         self._configured = False  # the model matches the parameters in the store
         self._outputs_current = False  # initialization-mode outputs match the store
-        self._last_get_vrs = self._last_get_slice = None
+        self._last_get_vrs = self._last_get_fetch = None
         self._last_set_vrs = self._last_set_slice = None
         self._initial_warning = None
+        self._stepping = False  # stepping, no latched failure, no refused input: doStep's fast path
         for var in self.VARIABLES:
             self._declare(var)
 
@@ -184,7 +186,11 @@ class FmiSlave(Fmi2Slave):
         """Log an error and refuse every later step until reset (a configuration that cannot be used)."""
         if self.failure is None:
             self.failure = message
+        self._update_stepping()
         self.refuse(message)
+
+    def _update_stepping(self) -> None:
+        self._stepping = self.phase == "stepping" and self.failure is None and not self._bad
 
     def refuse(self, message: str) -> None:
         """Log an error for a call refused alone."""
@@ -222,8 +228,8 @@ class FmiSlave(Fmi2Slave):
         try:
             if self.phase == "initialization":
                 self._refresh_initial_outputs()
-            if vrs == self._last_get_vrs:  # hosts read the same block every step: one slice
-                return self.values[self._last_get_slice]
+            if vrs == self._last_get_vrs:  # hosts read the same references every step: checked once
+                return self._last_get_fetch(self.values)
             out = self._get("fmi2GetReal", "Real", vrs)
             self._remember_block(vrs, "get")
             return out
@@ -256,13 +262,18 @@ class FmiSlave(Fmi2Slave):
             return []
 
     def _remember_block(self, vrs, which):
-        """Cache a contiguous block of known Real value references as a slice."""
+        """Remember the Real value references a host reads (or writes, if contiguous) every step, checked once."""
         vrs = list(vrs)
-        block = bool(vrs) and all(self._known(i) and self._kinds[i] == "Real" for i in vrs) \
-            and vrs == list(range(vrs[0], vrs[0] + len(vrs)))
+        known = bool(vrs) and all(self._known(i) and self._kinds[i] == "Real" for i in vrs)
+        block = known and vrs == list(range(vrs[0], vrs[0] + len(vrs)))
         if which == "get":
-            self._last_get_vrs = vrs if block else None
-            self._last_get_slice = slice(vrs[0], vrs[0] + len(vrs)) if block else None
+            self._last_get_vrs = vrs if known else None
+            if block:
+                span = slice(vrs[0], vrs[0] + len(vrs))
+                self._last_get_fetch = lambda values: values[span]
+            elif known:
+                pick = itemgetter(*vrs) if len(vrs) > 1 else (lambda values, i=vrs[0]: (values[i],))
+                self._last_get_fetch = lambda values: list(pick(values))
         elif block and self._settable.issuperset(vrs):
             self._last_set_vrs = vrs
             self._last_set_slice = slice(vrs[0], vrs[0] + len(vrs))
@@ -276,6 +287,7 @@ class FmiSlave(Fmi2Slave):
                 if self._bad:
                     for i in vrs:
                         self._bad.pop(i, None)
+                    self._update_stepping()
                 self._outputs_current = False
                 return
             self._set("fmi2SetReal", "Real", vrs, values)
@@ -323,10 +335,12 @@ class FmiSlave(Fmi2Slave):
             if problem is not None:
                 # the previous value stays; a step with it is refused until a good value is set
                 self._bad[vr] = f"{name} = {_quote(x)} was refused: {problem}"
+                self._stepping = False
                 self.refuse(f"{call}: {name} = {_quote(x)} {problem}; the previous value stays")
                 continue
             store[vr] = _CASTS[kind](x)
-            self._bad.pop(vr, None)
+            if self._bad.pop(vr, None) is not None:
+                self._update_stepping()
             if vr in self._parameters:
                 self._configured = False
             self._outputs_current = False
@@ -408,6 +422,7 @@ class FmiSlave(Fmi2Slave):
             if self._out_of_order("fmi2ExitInitializationMode", ("initialization",)):
                 return
             self.phase = "stepping"
+            self._update_stepping()
             self._settable -= self._fixed
             self._last_set_vrs = self._last_set_slice = None
             if self.failure is not None:
@@ -440,6 +455,10 @@ class FmiSlave(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         try:
+            # pythonfmu passes floats; t - t == 0 is false for inf and NaN
+            if self._stepping and 0.0 < step_size <= MAX_STEP_SIZE and current_time - current_time == 0.0:
+                self.step(current_time, step_size)
+                return True
             problem = self._step_problem(current_time, step_size)
             if problem is not None:
                 self.refuse(f"doStep at t = {_quote(current_time)} refused: {problem}")
@@ -456,6 +475,7 @@ class FmiSlave(Fmi2Slave):
     def terminate(self):
         try:
             self.phase = "terminated"
+            self._stepping = False
         except BaseException:  # noqa: BLE001
             pass
 
@@ -496,9 +516,10 @@ class FmiSlave(Fmi2Slave):
         self._settable = set(state.settable)
         self._bad = {vr: f"{self.name_of(vr)} holds a value that was refused" for vr in state.bad}
         self._last_set_vrs = self._last_set_slice = None
-        self._last_get_vrs = self._last_get_slice = None
+        self._last_get_vrs = self._last_get_fetch = None
         self.failure = state.failure
         self.phase = state.phase
+        self._update_stepping()
         # The math objects follow the restored parameters (the state may come from another instance),
         # then take the restored memory.
         self._configured = False
