@@ -90,9 +90,12 @@ class IdealActuator:
         self.command(0.0, (0.0, 0.0, 0.0))
 
     def command(self, thrust: float, torque_B) -> None:
+        self.saturated = 0
         if self._limited:
-            thrust = min(max(thrust, self._tmin), self._tmax)
-            torque_B = tuple(min(max(t, -b), b) for t, b in zip(torque_B, self._bounds))
+            clipped = min(max(thrust, self._tmin), self._tmax)
+            torque = tuple(min(max(t, -b), b) for t, b in zip(torque_B, self._bounds))
+            self.saturated = (clipped != thrust) + sum(a != b for a, b in zip(torque, torque_B))
+            thrust, torque_B = clipped, torque
         wrench = (thrust, tuple(torque_B))
         self._wrench = wrench
         self._stages = (wrench, wrench, wrench)
@@ -282,6 +285,8 @@ class RotorActuator:
         u = f - bx - by - z
         c4 = wmin if u <= 0.0 else min(max(_sqrt(u), wmin), wmax)
         self._cmd = (c1, c2, c3, c4)
+        # rotors whose speed command is at a limit (the allocation asked for less or more)
+        self.saturated = (c1 in (wmin, wmax)) + (c2 in (wmin, wmax)) + (c3 in (wmin, wmax)) + (c4 in (wmin, wmax))
         u1 = c1 * c1
         u2 = c2 * c2
         u3 = c3 * c3

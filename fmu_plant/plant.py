@@ -344,9 +344,9 @@ class QuadrotorPlant:
         )
 
     def output_vector(self) -> tuple:
-        """All outputs as one flat tuple of 36 floats, computed in one pass (for co-simulation adapters):
+        """All outputs as one flat tuple of 37 floats, computed in one pass (for co-simulation adapters):
         p_W (3), v_W (3), R_WB row by row (9), q_WB (4), rpy (3), w_B (3), specific_force_B (3),
-        applied thrust, applied torque (3), rotor speeds (4).
+        applied thrust, applied torque (3), rotor speeds (4), actuator channels at a limit.
 
         Same values as the properties of those names: p, v, R, q, rpy and ω bit for bit; the
         specific force is evaluated in the form k_T T/m e3 + Rᵀ f_dist/m - diag(d/m) Rᵀ v, equal to
@@ -394,7 +394,14 @@ class QuadrotorPlant:
             sy -= dy * (r01 * vx + r11 * vy + r21 * vz)
             sz -= dz * (r02 * vx + r12 * vy + r22 * vz)
         return (px, py, pz, vx, vy, vz, r00, r01, r02, r10, r11, r12, r20, r21, r22, w, x, y, z,
-                roll, pitch, yaw, wx, wy, wz, sx, sy, sz, T, tx, ty, tz, *actuator.rotor_speeds())
+                roll, pitch, yaw, wx, wy, wz, sx, sy, sz, T, tx, ty, tz, *actuator.rotor_speeds(),
+                float(actuator.saturated))
+
+    @property
+    def actuators_at_limit(self) -> int:
+        """Actuator channels at a limit under the latched command: rotors whose speed command is clipped
+        (``rotors``), or thrust and torque axes clipped by the limits (``ideal``)."""
+        return self._actuator.saturated
 
     # ------------------------------------------------------------------ save / restore
 

@@ -69,7 +69,11 @@ ROTOR_OUTPUTS = [Var(f"rotor_speed[{k}]", "Real", "output", 0.0, "rad/s",
                      "Rotor speed (actuator_model rotors; 0 with ideal). Rotors 1..4 sit at 45, 135, 225 and "
                      "315 deg from body x towards body y; 1 and 3 spin clockwise seen from above. After "
                      "initialization: the hover speed") for k in range(1, 5)]
-OUTPUTS = STATE_OUTPUTS + INPUT_OUTPUTS + ROTOR_OUTPUTS
+LIMIT_OUTPUTS = [Var("actuators_at_limit", "Real", "output", 0.0, "1",
+                     "Actuator channels at a limit over the last step: rotors whose speed command was clipped to "
+                     "rotor_speed_min or rotor_speed_max (rotors), or thrust and torque axes clipped by the thrust "
+                     "and torque limits (ideal); 0 when the command is applied as asked")]
+OUTPUTS = STATE_OUTPUTS + INPUT_OUTPUTS + ROTOR_OUTPUTS + LIMIT_OUTPUTS
 _SF = [v.name for v in OUTPUTS].index("specific_force[1]")
 PHYSICAL_PARAMETERS = (
     [_parameter("mass", "Real", "kg", "Vehicle mass m")]
@@ -137,6 +141,9 @@ INITIAL_DEPENDENCIES = {
     **{f"applied_torque[{k}]": [f"torque[{k}]", "torque_limits", f"torque_bound[{k}]", "actuator_model"]
        for k in XYZ},
     **{f"rotor_speed[{k}]": _HOVER for k in range(1, 5)},
+    "actuators_at_limit": _THRUST_PATH + _HOVER + [f"torque[{k}]" for k in XYZ] + ["torque_limits"]
+    + [f"torque_bound[{k}]" for k in XYZ] + ["k_T", "rotor_thrust_coefficient", "arm_length",
+                                            "rotor_torque_coefficient"],
 }
 
 

@@ -242,12 +242,15 @@ class Master:
             recorders: Sequence[Recorder] = (), inputs: Mapping[str, Sequence[float]] | None = None,
             watch: Callable[[list], str | None] | None = None,
             progress: Callable[[float, float], None] | None = None,
-            stop_requested: Callable[[], bool] | None = None) -> RunOutcome:
+            stop_requested: Callable[[], bool] | None = None,
+            every_step: Sequence[str] = (), step_recorders: Sequence[Recorder] = ()) -> RunOutcome:
         """One run from ``start_time`` to ``stop_time``; the instances are reset first if they have run before.
 
         ``record``: the qualified Real variables recorded (default: every output), after 'time'.
         ``inputs``: qualified inputs not fed by a connection -> one value per step (set before the
         owner steps at t_n; value 0 is also set before initialization).
+        ``every_step``: a few qualified Real variables read after every step (and after initialization)
+        for ``step_recorders`` (the certificate's check of V at every step, not only at recorded rows).
         """
         grid = step_grid(start_time, stop_time, step, output_interval)
         if self.runs:
@@ -257,18 +260,21 @@ class Master:
         try:
             split = self.split_parameters(parameters or {})
             record_ports = self._ports(columns)
+            step_ports = self._ports(every_step) if step_recorders else []
             driven = self._driven_inputs(inputs or {}, grid.n_steps, split)
         except KeyError as error:
             raise SimulationError(str(error).strip("'\"")) from None
         for recorder in recorders:
             recorder.start(["time"] + columns)
+        for recorder in step_recorders:
+            recorder.start(["time"] + list(every_step))
         complete = False
         try:
             outcome = self._initialize_and_step(grid, split, record_ports, driven, recorders, watch, progress,
-                                                stop_requested)
+                                                stop_requested, (step_ports, step_recorders))
             complete = True
         finally:
-            for recorder in recorders:
+            for recorder in (*recorders, *step_recorders):
                 recorder.finish(complete)
         return outcome
 
@@ -292,7 +298,7 @@ class Master:
                 for component, (names, arrays) in by_component.items()}
 
     def _initialize_and_step(self, grid: StepGrid, split, record_ports, driven, recorders, watch, progress,
-                             stop_requested) -> RunOutcome:
+                             stop_requested, stepwise) -> RunOutcome:
         order = list(self.instances)
         instances = self.instances
         start = grid.start
@@ -325,6 +331,16 @@ class Master:
                 append(row)
             return watch(row) if watch is not None else None
 
+        step_getters = [port.get for _, port in stepwise[0]]
+        step_appenders = [r.append for r in stepwise[1]]
+
+        def observe(time_: float) -> None:
+            row = [time_]
+            for get in step_getters:
+                row.extend(get())
+            for append in step_appenders:
+                append(row)
+
         # The hot loop: raw ctypes calls on prebuilt arguments, no attribute lookups per step.
         steppers = []
         for name in order:
@@ -338,6 +354,8 @@ class Master:
         h = c_double(step)
         rows, t, n = 0, start, 0
         try:
+            if step_appenders:
+                observe(start)
             reason = emit(start)
             rows += 1
             if reason is not None:
@@ -359,6 +377,8 @@ class Master:
                     for get, args_get, set_, args_set, link in all_links:
                         if get(*args_get) > _WARNING or set_(*args_set) > _WARNING:
                             link.transfer()
+                if step_appenders:
+                    observe(start + (n + 1) * step)
                 if (n + 1) % every == 0 or n + 1 == n_steps:
                     t_end = grid.time(n + 1)
                     reason = emit(t_end)

@@ -34,6 +34,7 @@ OUTPUT_NAMES = (
     + [f"R[{i},{j}]" for i in XYZ for j in XYZ] + [f"quaternion[{k}]" for k in (1, 2, 3, 4)]
     + [f"euler[{k}]" for k in XYZ] + [f"omega[{k}]" for k in XYZ] + [f"specific_force[{k}]" for k in XYZ]
     + ["applied_thrust"] + [f"applied_torque[{k}]" for k in XYZ] + [f"rotor_speed[{k}]" for k in (1, 2, 3, 4)]
+    + ["actuators_at_limit"]
 )
 INPUT_NAMES = (["thrust"] + [f"torque[{k}]" for k in XYZ] + [f"disturbance_force[{k}]" for k in XYZ]
                + [f"disturbance_torque[{k}]" for k in XYZ])
@@ -128,7 +129,7 @@ def in_process_plant(parameters=None):
 def core_outputs(plant) -> list:
     T, tau = plant.applied_wrench
     return [*plant.p_W, *plant.v_W, *(x for row in plant.R_WB for x in row), *plant.q_WB, *plant.rpy,
-            *plant.w_B, *plant.specific_force_B, T, *tau, *plant.rotor_speeds]
+            *plant.w_B, *plant.specific_force_B, T, *tau, *plant.rotor_speeds, float(plant.actuators_at_limit)]
 
 
 def euler_matrix(roll, pitch, yaw):
@@ -348,12 +349,13 @@ def test_core_output_vector_matches_the_core_properties(euler):
     plant.set_inputs(12.0, (0.02, -0.03, 0.001), (0.5, -0.4, 0.3), (0.0, 0.001, 0.0))
     out = plant.output_vector()
     expected = core_outputs(plant)
-    assert len(out) == len(OUTPUT_NAMES) == 36
+    assert len(out) == len(OUTPUT_NAMES) == 37
     sf = OUTPUT_NAMES.index("specific_force[1]")
     assert list(out[:sf]) == expected[:sf]  # state, R, q and angles: bit for bit
     assert list(out[sf:sf + 3]) == pytest.approx(expected[sf:sf + 3], abs=1e-13, rel=0.0)
     assert list(out[sf + 3:]) == expected[sf + 3:]
     assert out[sf + 3] == 11.0  # clipped to thrust_max
+    assert out[-1] == 1.0 + sum(abs(t) > b for t, b in zip((0.02, -0.03, 0.001), plant.params.torque_bound))
 
 
 def test_configuration_from_flat_names_builds_the_same_plant():

@@ -246,13 +246,28 @@ def test_outputs_carry_the_rotor_speeds():
     for k in range(50):
         plant.advance(1e-3, *manoeuvre(k * 1e-3))
     out = plant.output_vector()
-    assert len(out) == 36
-    assert out[-4:] == plant.rotor_speeds
+    assert len(out) == 37
+    assert out[-5:-1] == plant.rotor_speeds
     T, tau = plant.applied_wrench
-    assert out[-8:-4] == (T, *tau)
+    assert out[-9:-5] == (T, *tau)
+    assert out[-1] == plant.actuators_at_limit
     assert plant.outputs().rotor_speeds == plant.rotor_speeds
     ideal = QuadrotorPlant(PlantParameters())
-    assert ideal.output_vector()[-4:] == (0.0, 0.0, 0.0, 0.0) == ideal.rotor_speeds
+    assert ideal.output_vector()[-5:] == (0.0, 0.0, 0.0, 0.0, 0.0) and ideal.rotor_speeds == (0.0,) * 4
+
+
+def test_actuators_at_limit_counts_the_clipped_rotor_commands():
+    plant = rotor_plant()
+    plant.reset(**START)
+    hover = plant.params.mass * G / plant.params.thrust_coefficient
+    plant.set_inputs(hover, (0.0, 0.0, 0.0))
+    assert plant.actuators_at_limit == 0
+    plant.set_inputs(0.0, (0.0, 0.0, 0.0))  # every rotor asked for no thrust: all at rotor_speed_min
+    assert plant.actuators_at_limit == 4
+    plant.set_inputs(hover, (0.0, 0.0, 10.0))  # a yaw torque beyond what two rotors can give
+    assert plant.actuators_at_limit == 4
+    plant.set_inputs(1e6, (0.0, 0.0, 0.0))  # beyond full thrust
+    assert plant.actuators_at_limit == 4
 
 
 def test_fast_stage_inputs_equal_the_wrench_interface():
