@@ -17,6 +17,7 @@ printed as one line with exit code 2.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -130,6 +131,7 @@ def simulate(args) -> int:
     from tqdm import tqdm
 
     from .engine import CsvRecorder, Master
+    from .studies.certificate import CertificateMonitor, model_departures
     from .studies.metrics import MetricsRecorder
     from .system import open_system
 
@@ -145,30 +147,56 @@ def simulate(args) -> int:
         if stop is None:
             raise UsageError("no stop time: give --stop-time")
         parameters = files.parameters(args.parameter_set, _overrides(args.set))
-        metrics = MetricsRecorder()  # streamed, like the CSV: memory stays flat however long the run
         with Master(files.system, files.fmus, order=args.order) as master, _Interrupt() as interrupt, \
                 tqdm(total=stop - (start or 0.0), unit="s", unit_scale=True, desc="simulate", dynamic_ncols=True,
-                     disable=not sys.stderr.isatty(),
+                     disable=not sys.stderr.isatty() or args.json,
                      bar_format="{l_bar}{bar}| {n:.3f}/{total:g} s [{elapsed}<{remaining}]") as bar:
+            # V at every step (the certificate); the metrics and the CSV at the recorded rows, streamed
+            watched = [name for name in ("controller.lyapunov", "plant.actuators_at_limit") if master.has(name)]
+            certificate = CertificateMonitor(departures=model_departures(master.parameter_values(parameters)),
+                                             limits="plant.actuators_at_limit")
+            metrics = MetricsRecorder(settle_tolerance=args.settle_tolerance, certificate=certificate)
             outcome = master.run(parameters, stop_time=stop, step=step, start_time=start or 0.0,
                                  output_interval=args.output_interval, recorders=[CsvRecorder(output), metrics],
+                                 every_step=watched, step_recorders=[certificate] if watched[:1] else [],
                                  progress=lambda t, _: bar.update(t - (start or 0.0) - bar.n),
                                  stop_requested=lambda: interrupt.requested)
     if outcome.stopped:
         print(f"quadfmu: interrupted at t = {outcome.end_time:g} s; the {outcome.rows} rows computed are in "
               f"{output}", file=sys.stderr)
         return EXIT_INTERRUPTED
-    print(f"results: {output}")
-    for line in metrics.summary().lines():
-        print(line)
+    summary = metrics.summary()
+    plot = None
     if not args.no_plot:
         from .engine import read_results
         from .studies.plots import plot_result
 
         sets = args.parameter_set or list(files.system.parameter_sets)
-        plot = plot_result(read_results(output), args.plot, title=f"{ssp_path.name}: {' + '.join(sets)}")
+        plot = plot_result(read_results(output), args.plot, title=f"{ssp_path.name}: {' + '.join(sets)}",
+                           verdict=summary.verdict)
+    if args.json:
+        import json
+
+        print(json.dumps(_json_safe({"results": str(output), "plot": str(plot) if plot else None,
+                                     **summary.as_dict()}), allow_nan=False))
+        return 0
+    print(f"results: {output}")
+    for line in summary.lines():
+        print(line)
+    if plot:
         print(f"plot: {plot}")
     return 0
+
+
+def _json_safe(value):
+    """NaN and inf are not JSON: null."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def plot(args) -> int:
@@ -261,6 +289,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--output", default="results/simulation.csv", help="result CSV (default: results/simulation.csv)")
     s.add_argument("--plot", default="results/simulation.png", help="plot PNG (default: results/simulation.png)")
     s.add_argument("--no-plot", action="store_true", help="do not draw the plot")
+    s.add_argument("--settle-tolerance", type=float, default=0.05,
+                   help="m: the settling time is to this error, the steady-state errors after it (default: 0.05)")
+    s.add_argument("--json", action="store_true", help="print the summary as one JSON object, for scripts")
     s.set_defaults(run=simulate)
     p = sub.add_parser("plot", help="draw the figures of a result CSV again")
     p.add_argument("results", help="a CSV written by 'quadfmu simulate'")

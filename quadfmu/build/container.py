@@ -112,7 +112,7 @@ from fmpy.model_description import Category, CoSimulation, DefaultExperiment, Mo
 from ..fmi import convert_value
 from ..system.experiment import DEFAULT_EXPERIMENT
 from ..system.names import COMMAND, STATE, matrix as _matrix, vector as _vector
-from .files import atomic_output
+from ..files import atomic_output
 
 __all__ = ["CONTAINER_NAME", "EXPOSED_OUTPUTS", "EXPOSED_PARAMETERS", "build_closed_loop_fmu"]
 

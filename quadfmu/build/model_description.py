@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Dict, Iterable, Mapping, Optional, Sequence, Tuple
 from xml.etree import ElementTree as ET
 
-from .files import atomic_output
+from ..files import atomic_output
 
 # name -> SI base-unit exponents (FMI 2.0 <BaseUnit kg m s A K mol cd rad factor offset>)
 UNITS: Dict[str, Dict[str, int]] = {

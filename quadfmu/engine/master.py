@@ -43,7 +43,7 @@ from typing import Callable, Iterable, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from ..errors import QuadfmuError
-from ..fmi import FmuError, FmuInstance, ValueTypeError
+from ..fmi import FmuError, FmuInstance, ValueTypeError, convert_value
 from .recorders import Recorder
 
 __all__ = ["MAX_STEPS", "ORDERS", "Master", "RunOutcome", "SimulationError", "StepGrid", "step_grid"]
@@ -212,6 +212,27 @@ class Master:
                 raise SimulationError(f"{qualified!r} is an {var.causality} and cannot be set")
             out[component][variable] = value
         return out
+
+    def has(self, qualified: str) -> bool:
+        """Whether the system has the variable 'component.variable'."""
+        component, _, variable = qualified.partition(".")
+        return component in self.instances and variable in self.instances[component].variables
+
+    def parameter_values(self, parameters: Mapping[str, object] | None = None) -> dict:
+        """'component.variable' -> value of every parameter and unconnected input in a run with ``parameters``:
+        the FMUs' start values, then ``parameters``, each converted to its variable's type (ValueTypeError
+        if it cannot be, SimulationError for an unknown name)."""
+        connected = {(c.end_component, c.end_connector) for c in self.system.connections}
+        values = {}
+        for name, inst in self.instances.items():
+            for v in inst.model_description.modelVariables:
+                if v.start is not None and (v.causality == "parameter" or
+                                            (v.causality == "input" and (name, v.name) not in connected)):
+                    values[f"{name}.{v.name}"] = convert_value(v.name, v.type, v.start)
+        for qualified, value in (parameters or {}).items():
+            component, variable = self._variable(qualified)
+            values[qualified] = convert_value(qualified, self.instances[component].variables[variable].type, value)
+        return values
 
     def _variable(self, qualified: str) -> tuple[str, str]:
         component, _, variable = qualified.partition(".")

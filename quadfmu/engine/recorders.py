@@ -16,6 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from ..errors import QuadfmuError
+from ..files import readable_by_umask
 
 __all__ = ["ArrayRecorder", "CsvRecorder", "Recorder", "ResultFileError", "read_results"]
 
@@ -78,10 +79,7 @@ class CsvRecorder:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, name = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".partial")
         self._partial = Path(name)
-        # mkstemp makes the file private (0600); results are for the user's umask to decide.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(fd, 0o666 & ~umask)
+        readable_by_umask(name)  # mkstemp makes the file private (0600); results are for the user's umask
         self._file = os.fdopen(fd, "w", newline="")
         csv.writer(self._file, lineterminator="\n").writerow(columns)  # quoted where a name holds a comma: R[1,2]
         self._write = self._file.write

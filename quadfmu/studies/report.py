@@ -239,7 +239,7 @@ def _resimulate(table: Path, runs, ssp):
     traces = []
     try:
         for row in runs:
-            columns, _ = simulate_case(prepared, int(row["run"]), system)
+            columns, _, _ = simulate_case(prepared, int(row["run"]), system)
             if columns and len(columns["time"]) > 1:
                 traces.append((f"run {row['run']}", columns))
     finally:
@@ -319,7 +319,7 @@ def write_report(table, output=None, *, worst: int = 4, ssp=None) -> Path:
                       f"{100.0 * settled.mean():.0f} %",
                       _quantiles(_array(members, "settling_time")),
                       _quantiles(_array(members, "max_thrust")), _quantiles(_array(members, "max_torque")),
-                      f"{100.0 * np.mean([bool(r['lyapunov_monotone']) for r in members]):.0f} %"])
+                      f"{100.0 * np.mean([str(r['certificate']) in ('holds', 'outside model, V non-increasing') for r in members]):.0f} %"])
     worst_header = ["run"] + swept + ["success", "reason", "final error [m]", "max error [m]"]
     worst_rows = [[str(r["run"])] + [_fmt(r[c]) for c in swept]
                   + [_fmt(bool(r["success"])), _short(str(r["reason"])) or "-", _fmt(r["final_position_error"]),

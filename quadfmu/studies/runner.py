@@ -45,7 +45,8 @@ from ..fmi.tempdirs import private_folder
 from ..system import read_system, unpack
 from ..system.names import vector
 from .cases import CONTROLLER, PLANT, Prepared, prepare
-from .metrics import outcome_row
+from .certificate import CertificateMonitor, model_departures
+from .metrics import SETTLE_TOLERANCE, MetricsRecorder, outcome_row
 from .spec import SpecError, load_spec
 from .table import ResultTable
 from .wind import WIND_DEFAULTS, gust_forces
@@ -54,7 +55,9 @@ __all__ = ["RECORDED", "SspPayload", "SweepResult", "WarmSystem", "run_case", "r
 
 # The columns the metrics and the report need, not every output.
 RECORDED = ([f"{CONTROLLER}.{n}" for n in vector("position_error") + ["lyapunov", "thrust", "thrust_bound"]
-             + vector("torque") + vector("position_reference")] + [f"{PLANT}.{n}" for n in vector("position")])
+             + vector("torque") + vector("position_reference") + ["yaw_error"]]
+            + [f"{PLANT}.{n}" for n in vector("position") + ["actuators_at_limit"]])
+_LIMITS = f"{PLANT}.actuators_at_limit"
 _WIND_INPUTS = [f"{PLANT}.{n}" for n in vector("disturbance_force")]
 
 
@@ -86,12 +89,17 @@ class WarmSystem:
         self.master = Master(system, fmus)
 
     def run(self, parameters: dict, *, start: float, stop: float, step: float, output_interval: float,
-            wind: dict | None = None, gust_seed=0, divergence: float = math.inf):
-        """(columns as name -> array, failure reason or None). Parameters are component-qualified."""
+            wind: dict | None = None, gust_seed=0, divergence: float = math.inf,
+            settle_tolerance: float = SETTLE_TOLERANCE):
+        """(columns as name -> array, failure reason or None, metrics or None). Parameters are qualified.
+
+        V is checked at every step (the certificate), the other metrics at the recorded rows.
+        """
         wind = wind or WIND_DEFAULTS
         inputs = None
         std = [wind.get(f"gust_std[{k}]", 0.0) for k in (1, 2, 3)]
-        if any(s > 0 for s in std):
+        gusty = any(s > 0 for s in std)
+        if gusty:
             n_steps = round((stop - start) / step)
             gusts = gust_forces(std, wind.get("gust_time_constant", 1.0), step, n_steps, gust_seed)
             inputs = {name: gusts[:, k] + float(parameters.get(name, 0.0)) for k, name in enumerate(_WIND_INPUTS)}
@@ -106,15 +114,19 @@ class WarmSystem:
             return None
 
         try:
+            departures = model_departures(self.master.parameter_values(parameters), wind=gusty)
+            certificate = CertificateMonitor(departures=departures, limits=_LIMITS)
+            metrics = MetricsRecorder(settle_tolerance=settle_tolerance, certificate=certificate)
             outcome = self.master.run(parameters, stop_time=stop, step=step, start_time=start,
-                                      output_interval=output_interval, record=RECORDED, recorders=[recorder],
-                                      inputs=inputs, watch=diverged)
+                                      output_interval=output_interval, record=RECORDED,
+                                      recorders=[recorder, metrics], inputs=inputs, watch=diverged,
+                                      every_step=[f"{CONTROLLER}.lyapunov", _LIMITS], step_recorders=[certificate])
             reason = outcome.reason
         except SimulationError as error:
             message = str(error)
             reason = message if message.startswith("initialization failed") else f"step failed: {message}"
         columns = {name: recorder.column(name) for name in recorder.columns} if recorder.rows else {}
-        return columns, reason
+        return columns, reason, metrics.metrics() if len(recorder.rows) >= 2 else None
 
     def close(self):
         self.master.free()
@@ -140,27 +152,29 @@ def run_case(payload: SspPayload, case: dict, settings: dict) -> dict:
         try:
             system = _warm_system(payload)
             began = time.perf_counter()  # the FMUs' first load is the sweep's cost, not the run's
-            columns, reason = system.run(case["parameters"], start=settings["start"], stop=settings["stop"],
-                                         step=settings["step"], output_interval=settings["output_interval"],
-                                         wind=case["wind"], gust_seed=case["gust_seed"],
-                                         divergence=settings["criteria"]["divergence"])
+            _, reason, metrics = system.run(case["parameters"], start=settings["start"], stop=settings["stop"],
+                                            step=settings["step"], output_interval=settings["output_interval"],
+                                            wind=case["wind"], gust_seed=case["gust_seed"],
+                                            divergence=settings["criteria"]["divergence"],
+                                            settle_tolerance=settings["criteria"]["settle_tolerance"])
         except Exception as error:  # noqa: BLE001 - a worker returns a row, whatever went wrong in the run
-            columns, reason = {}, f"{type(error).__name__}: {error}"
+            metrics, reason = None, f"{type(error).__name__}: {error}"
         wall_time = time.perf_counter() - began
     row = {"run": case["run"], "sample": case["sample"], "point": case["point"], **case["labels"]}
-    row.update(outcome_row(columns, " ".join(reason.split()) if reason else None, settings))
+    row.update(outcome_row(metrics, " ".join(reason.split()) if reason else None, settings))
     row["wall_time"] = wall_time
     return row
 
 
 def simulate_case(prepared: Prepared, run: int, system: WarmSystem | None = None):
-    """Run ``run`` of a prepared SPEC in this process: (columns, reason)."""
+    """Run ``run`` of a prepared SPEC in this process: (columns, reason, metrics)."""
     case = prepared.case(run)
     settings = prepared.settings()
     system = system or WarmSystem(prepared.ssp)
     return system.run(case["parameters"], start=settings["start"], stop=settings["stop"], step=settings["step"],
                       output_interval=settings["output_interval"], wind=case["wind"], gust_seed=case["gust_seed"],
-                      divergence=settings["criteria"]["divergence"])
+                      divergence=settings["criteria"]["divergence"],
+                      settle_tolerance=settings["criteria"]["settle_tolerance"])
 
 
 # ============================================================================================ the sweep

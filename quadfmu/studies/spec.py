@@ -80,8 +80,9 @@ CRITERIA_DEFAULTS = {"settle_tolerance": 0.05, "final_position_error": None, "di
 UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 # Columns every row has after the run identification and the swept values.
 METRICS = ("success", "reason", "rms_position_error", "max_position_error", "final_position_error", "settling_time",
-           "max_thrust", "thrust_bound", "max_torque", "lyapunov_monotone", "lyapunov_ratio", "simulated_time",
-           "wall_time")
+           "steady_rms_position_error", "steady_max_position_error", "final_yaw_error", "min_thrust", "max_thrust",
+           "thrust_bound", "max_torque", "time_at_limits", "certificate", "lyapunov_rises", "lyapunov_largest_rise",
+           "lyapunov_ratio", "simulated_time", "wall_time")
 ID_COLUMNS = ("run", "sample", "point")
 DIGEST_COLUMN = "spec"  # the last column: the digest of the SPEC that made the row
 MAX_SPEC_BYTES = 1 << 20  # a SPEC is a few kB; anything near this is not one

@@ -1,5 +1,6 @@
 """Parameter sweeps (quadfmu sweep) on dask.distributed, and their report (quadfmu report)."""
 
+import json
 import math
 import os
 import signal
@@ -150,13 +151,13 @@ def test_reset_instances_give_the_results_of_fresh_ones_and_of_the_master(system
     reused = WarmSystem(system_ssp)
     try:
         instances = dict(reused.master.instances)
-        first, reason = simulate_case(prepared, 0, reused)
+        first, reason, _ = simulate_case(prepared, 0, reused)
         assert reason is None
         simulate_case(prepared, 3, reused)
-        again, _ = simulate_case(prepared, 0, reused)
+        again, _, _ = simulate_case(prepared, 0, reused)
         assert reused.master.instances == instances  # reset, not instantiated again
         fresh_runner = WarmSystem(system_ssp)
-        fresh, _ = simulate_case(prepared, 0, fresh_runner)
+        fresh, _, _ = simulate_case(prepared, 0, fresh_runner)
         fresh_runner.close()
         for name in first:
             assert np.array_equal(first[name], again[name]), name
@@ -167,7 +168,7 @@ def test_reset_instances_give_the_results_of_fresh_ones_and_of_the_master(system
         # without gusts, a run is the master's run of the same parameters (constant wind included)
         calm = prepare(load_spec(write_spec(tmp_path / "c.toml", system_ssp, runs=2)), system_ssp)
         case = next(calm.case(r) for r in range(4) if calm.case(r)["parameters"]["plant.disturbance_force[1]"] > 0)
-        ours, reason = simulate_case(calm, case["run"], reused)
+        ours, reason, _ = simulate_case(calm, case["run"], reused)
         assert reason is None
     finally:
         reused.close()
@@ -211,7 +212,7 @@ def test_failed_runs_are_rows_with_the_reason(system_ssp, tmp_path):
 
 
 @pytest.mark.slow
-def test_small_sweep_on_a_local_cluster(system_ssp, tmp_path):
+def test_small_sweep_on_a_local_cluster(system_ssp, tmp_path, capsys):
     spec = write_spec(tmp_path / "s.toml", system_ssp, runs=4)
     table = tmp_path / "sweep.csv"
     result = run_sweep(spec, table, workers=2, progress=False)
@@ -231,13 +232,22 @@ def test_small_sweep_on_a_local_cluster(system_ssp, tmp_path):
         sets = [f"{k}={v}" for k, v in case["parameters"].items() if prepared.base.get(k) != v]
         out = tmp_path / f"single{run}.csv"
         args = ["simulate", "--ssp", str(system_ssp), "--parameter-set", "quadrotor_1kg", "--parameter-set",
-                "scenario_hover", "--stop-time", "3", "--output", str(out), "--no-plot"]
+                "scenario_hover", "--stop-time", "3", "--output", str(out), "--no-plot", "--json"]
         for item in sets:
             args += ["--set", item]
+        capsys.readouterr()
         assert cli.main(args) == 0
-        single = run_metrics(read_csv(out))
-        for name, value in single.items():
-            assert by_run[run][name] == value or (math.isnan(value) and math.isnan(by_run[run][name])), (run, name)
+        single = json.loads(capsys.readouterr().out)
+        for name in ("rms_position_error", "max_position_error", "final_position_error", "settling_time",
+                     "steady_rms_position_error", "min_thrust", "max_thrust", "thrust_bound", "max_torque",
+                     "final_yaw_error", "time_at_limits"):
+            value = single[name]
+            assert by_run[run][name] == value or (value is None and math.isnan(by_run[run][name])), (run, name)
+        verdict = single["verdict"]
+        assert by_run[run]["certificate"] == verdict["label"] and by_run[run]["lyapunov_rises"] == verdict["rises"]
+        # the same run's recorded rows give the same metrics but V, which the master checks at every step
+        recorded = run_metrics(read_csv(out))
+        assert recorded["final_position_error"] == single["final_position_error"]
         for name in case["labels"]:
             assert by_run[run][name] == case["labels"][name]
 

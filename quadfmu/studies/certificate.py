@@ -1,0 +1,152 @@
+"""The certificate's verdict: V checked at every step, and whether the run is inside the model it is proven for.
+
+The controller's Lyapunov function V decreases along the closed loop of the
+paper's model: the ideal plant (thrust and torque applied as commanded, no
+drag, no limits, no disturbance) with the controller's own m, J, k_T and g,
+under the continuous law. A run is *inside the certified model* when its
+plant is that model; the controller is then sampled at the communication
+step, whose effect on V is of the order of round-off at 1 ms. Outside it
+(rotors, drag, limits, a plant that differs from the controller's model,
+wind, adaptive thrust), V is a diagnostic: a rise there says where the
+departure shows, not that the law is wrong.
+
+A step k -> k + 1 counts as a rise when V_(k+1) - V_k > ATOL + RTOL max(V_k, V_(k+1)):
+round-off in V is relative to its size, and near V = 0 absolute.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, NamedTuple
+
+__all__ = ["ATOL", "RTOL", "CertificateMonitor", "Verdict", "model_departures"]
+
+ATOL = 1e-12  # V is dimensionless; below this, a change is round-off whatever V's size
+RTOL = 1e-9  # relative round-off of V evaluated at the sampled state
+_RELATIVE_MATCH = 1e-9  # the plant's m, J, k_T, g equal the controller's to this
+
+
+def _differs(a, b) -> bool:
+    return abs(float(a) - float(b)) > _RELATIVE_MATCH * max(abs(float(a)), abs(float(b)), 1e-300)
+
+
+def model_departures(values: Mapping[str, object], *, controller: str = "controller.", plant: str = "plant.",
+                     wind: bool = False) -> list[str]:
+    """How the run's plant differs from the model the law is certified for (empty: inside it).
+
+    ``values``: every parameter and unconnected input of the run, qualified (``plant.mass``).
+    """
+    def get(name, default=None):
+        return values.get(name, default)
+
+    out = []
+    if str(get(f"{plant}actuator_model", "ideal")) != "ideal":
+        out.append("rotor-level actuators (speed limits, motor lag)")
+    if get(f"{plant}thrust_limits") in (True, "true", 1):
+        out.append("thrust limits")
+    if get(f"{plant}torque_limits") in (True, "true", 1):
+        out.append("torque limits")
+    drag = [float(get(f"{plant}{kind}[{k}]", 0.0)) for kind in ("drag", "angular_drag") for k in (1, 2, 3)]
+    if any(d != 0.0 for d in drag):
+        out.append("drag")
+    for name, label in (("mass", "mass"), ("k_T", "thrust gain k_T"), ("gravity", "gravity")):
+        a, b = get(f"{plant}{name}"), get(f"{controller}{name}")
+        if a is not None and b is not None and _differs(a, b):
+            out.append(f"plant {label} {float(a):g}, the controller's {float(b):g}")
+    inertia = [(get(f"{plant}inertia[{i},{j}]"), get(f"{controller}inertia[{i},{j}]"))
+               for i in (1, 2, 3) for j in (1, 2, 3)]
+    if all(a is not None and b is not None for a, b in inertia) and any(_differs(a, b) for a, b in inertia):
+        out.append("plant inertia differs from the controller's")
+    disturbance = [float(get(f"{plant}disturbance_{kind}[{k}]", 0.0)) for kind in ("force", "torque")
+                   for k in (1, 2, 3)]
+    if wind or any(d != 0.0 for d in disturbance):
+        out.append("disturbance (wind)")
+    if get(f"{controller}adaptive_thrust") in (True, "true", 1):
+        out.append("adaptive thrust (its certificate is V plus the estimate's error term, which needs the true "
+                   "m/k_T)")
+    return out
+
+
+class Verdict(NamedTuple):
+    steps: int  # step-to-step changes checked
+    rises: int  # of them, rises beyond the tolerance
+    largest_rise: float  # the largest V_(k+1) - V_k (negative when V fell at every step)
+    largest_rise_time: float  # t_(k+1) of that step
+    V0: float
+    V_end: float
+    departures: tuple  # how the run leaves the certified model (empty: inside it)
+
+    @property
+    def inside(self) -> bool:
+        return not self.departures
+
+    @property
+    def holds(self) -> bool:
+        return self.rises == 0
+
+    @property
+    def label(self) -> str:
+        """One word for tables and plots: holds, VIOLATED, or the diagnostic's outcome outside the model."""
+        if self.inside:
+            return "holds" if self.holds else "VIOLATED"
+        return "outside model, V non-increasing" if self.holds else "outside model, V rose"
+
+    def ratio(self) -> str:
+        if self.V0 == 0.0:
+            return "V(0) = 0: the run starts on the reference"
+        return f"V(end)/V(0) = {self.V_end / self.V0:.3e}"
+
+    def lines(self) -> list[str]:
+        tolerance = f"tolerance {ATOL:g} + {RTOL:g} V"
+        if self.holds:
+            what = f"V non-increasing at every one of {self.steps} steps ({tolerance})"
+        else:
+            what = (f"V rose at {self.rises} of {self.steps} steps ({tolerance}); the largest rise is "
+                    f"{self.largest_rise:.3e} at t = {self.largest_rise_time:g} s")
+        if self.inside:
+            head = "certificate holds" if self.holds else "certificate VIOLATED"
+            return [f"Lyapunov function V: {head}: {what}, {self.ratio()}"]
+        return [f"Lyapunov function V: outside the certified model ({'; '.join(self.departures)}): V is a "
+                f"diagnostic here, not a certificate: {what}, {self.ratio()}"]
+
+
+class CertificateMonitor:
+    """A step recorder (``Master.run(every_step=["controller.lyapunov"], step_recorders=[...])``): V at every step."""
+
+    def __init__(self, column: str = "controller.lyapunov", departures=(), limits: str | None = None):
+        self.column = column
+        self.departures = tuple(departures)
+        self.limits = limits  # a column counting actuator channels at a limit over the last step, if any
+
+    def start(self, columns):
+        self._k = columns.index(self.column)
+        self._l = columns.index(self.limits) if self.limits in columns else None
+        self.limit_time = 0.0 if self._l is not None else None
+        self.steps = self.rises = 0
+        self._V = self._t = None
+        self.V0 = self.V_end = math.nan
+        self.largest_rise, self.largest_rise_time = -math.inf, math.nan
+
+    def append(self, row):
+        V = row[self._k]
+        previous = self._V
+        if previous is None:
+            self.V0 = V
+        else:
+            if self._l is not None and row[self._l] > 0.0:
+                self.limit_time += row[0] - self._t
+            self.steps += 1
+            rise = V - previous
+            if rise > self.largest_rise:
+                self.largest_rise, self.largest_rise_time = rise, row[0]
+            if rise > ATOL + RTOL * max(V, previous) or not math.isfinite(rise):
+                self.rises += 1
+        self._V = self.V_end = V
+        self._t = row[0]
+
+    def finish(self, complete):
+        pass
+
+    def verdict(self) -> Verdict:
+        return Verdict(self.steps, self.rises, self.largest_rise, self.largest_rise_time, self.V0, self.V_end,
+                       self.departures)
