@@ -32,8 +32,10 @@ class ThrustPropelledOutput(NamedTuple):
     e_omega_norm: float  # |e_ω|, rad/s
     n_star: Vec3  # desired thrust direction
     omega_d: Vec3  # desired ω3 (world frame)
-    omega_d_dot: Vec3  # its total time derivative along the flow
+    omega_d_dot: Vec3  # its total time derivative along the nominal flow
     T_star_norm: float  # |T*|, m/s²
+    # Φ = ∂V/∂v · n with t, p, n and ω3 held (docs/controller.md, section 6); nan unless asked for.
+    phi: float = math.nan
 
 
 def _cross(a, b):
@@ -58,11 +60,12 @@ class ThrustPropelledController:
         # sup |u| over R³ with per-axis bounds b_u.
         self.u_norm_bound = math.sqrt(3.0) * law.u_bound
 
-    def evaluate(self, p: Vec3, v: Vec3, n: Vec3, w3: Vec3, g: Vec3, g_dot: Vec3, g_ddot: Vec3
-                 ) -> ThrustPropelledOutput:
+    def evaluate(self, p: Vec3, v: Vec3, n: Vec3, w3: Vec3, g: Vec3, g_dot: Vec3, g_ddot: Vec3,
+                 phi: bool = False) -> ThrustPropelledOutput:
         """p, v: position and velocity errors; n: thrust direction; w3 = Π(n) R ω.
 
-        g = g e3 + p̈_d, g_dot = jerk of p_d, g_ddot = snap of p_d.
+        g = g e3 + p̈_d, g_dot = jerk of p_d, g_ddot = snap of p_d. With ``phi``, also
+        Φ = ∂V/∂v · n, the rate at which a thrust-scale error changes V (section 6).
         """
         evaluate_axis = self.law.evaluate
         L0 = evaluate_axis(p[0], v[0])
@@ -198,5 +201,44 @@ class ThrustPropelledController:
         ct = self.c_theta
         V = L0.V + L1.V + L2.V + ct * xi + 0.5 * go * eo2n
         W = L0.W + L1.W + L2.W + kt * ct * xi * (2.0 - xi) + ko * go * eo2n
+        if not phi:
+            return ThrustPropelledOutput(a, alpha, V, W, xi, math.sqrt(eo2n), (ns0, ns1, ns2), (wd0, wd1, wd2),
+                                         (wdd0, wdd1, wdd2), N)
+
+        # Φ = ∂V/∂v · n: the derivative of V(t, p, v, n, ω3) in v along δv = n, with t, p, n and ω3
+        # held (so δp = 0, δn = 0, δġ = 0, and e_ω varies only through ωd). Below, δX is that
+        # directional derivative of X. δT* = u_v n (per axis), δa = nᵀδT*, δD = δa n.
+        dT0, dT1, dT2 = L0.u_v * n0, L1.u_v * n1, L2.u_v * n2
+        da = n0 * dT0 + n1 * dT1 + n2 * dT2
+        TdT = T0 * dT0 + T1 * dT1 + T2 * dT2  # T*ᵀδT* = |T*| δ|T*|
+        # 1. ∂V1/∂v · n
+        phi1 = L0.V_v * n0 + L1.V_v * n1 + L2.V_v * n2
+        # 2. V_θ' δξ, δξ = -nᵀ Π(n*) δT* / |T*| = -(δa - (nᵀn*)(n*ᵀδT*)) / |T*|
+        phi2 = -ct * (da - n_ns * TdT * iN) * iN
+        # 3. γ_ω e_ωᵀ δe_ω with δe_ω = -n × δωd.
+        # δṪ* = u_pv n v + u_p n + u_vv n D + u_v δD (Ṫ* = ġ + u_p v + u_v D, each factor varied).
+        dTd0 = (L0.u_pv * v[0] + L0.u_p + L0.u_vv * D0 + L0.u_v * da) * n0
+        dTd1 = (L1.u_pv * v[1] + L1.u_p + L1.u_vv * D1 + L1.u_v * da) * n1
+        dTd2 = (L2.u_pv * v[2] + L2.u_p + L2.u_vv * D2 + L2.u_v * da) * n2
+        # δω* = (δT* × Ṫ* + T* × δṪ*)/|T*|² - 2 (T* × Ṫ*)(T*ᵀδT*)/|T*|⁴
+        k2 = 2.0 * TdT * iNN * iNN
+        dws0 = (dT1 * Td2 - dT2 * Td1 + T1 * dTd2 - T2 * dTd1) * iNN - c0 * k2
+        dws1 = (dT2 * Td0 - dT0 * Td2 + T2 * dTd0 - T0 * dTd2) * iNN - c1 * k2
+        dws2 = (dT0 * Td1 - dT1 * Td0 + T0 * dTd1 - T1 * dTd0) * iNN - c2 * k2
+        # δ(k_θ n × n*) = k_θ [n × δT*/|T*| - (n × T*)(T*ᵀδT*)/|T*|³]
+        kt3 = kt * TdT * iN * iNN
+        dat0 = kti * (n1 * dT2 - n2 * dT1) - kt3 * f0
+        dat1 = kti * (n2 * dT0 - n0 * dT2) - kt3 * f1
+        dat2 = kti * (n0 * dT1 - n1 * dT0) - kt3 * f2
+        # δ((|T*|/V_θ') n × ∂V1/∂v) = (1/V_θ') [δ|T*| n × ∂V1/∂v + |T*| n × (∂²V1/∂v² n)]
+        dN = TdT * iN
+        dVv0, dVv1, dVv2 = L0.V_vv * n0, L1.V_vv * n1, L2.V_vv * n2
+        dbt0 = ic * (dN * m0 + N * (n1 * dVv2 - n2 * dVv1))
+        dbt1 = ic * (dN * m1 + N * (n2 * dVv0 - n0 * dVv2))
+        dbt2 = ic * (dN * m2 + N * (n0 * dVv1 - n1 * dVv0))
+        dwd0 = dws0 + dat0 - dbt0
+        dwd1 = dws1 + dat1 - dbt1
+        dwd2 = dws2 + dat2 - dbt2
+        phi3 = -go * (eo0 * (n1 * dwd2 - n2 * dwd1) + eo1 * (n2 * dwd0 - n0 * dwd2) + eo2 * (n0 * dwd1 - n1 * dwd0))
         return ThrustPropelledOutput(a, alpha, V, W, xi, math.sqrt(eo2n), (ns0, ns1, ns2), (wd0, wd1, wd2),
-                                     (wdd0, wdd1, wdd2), N)
+                                     (wdd0, wdd1, wdd2), N, phi1 + phi2 + phi3)
