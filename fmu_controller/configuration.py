@@ -27,6 +27,7 @@ class Configuration(NamedTuple):
     controller: QuadrotorController
     reference: Reference | None  # None: the reference comes from outside, sample by sample
     thrust_bound: float  # 0 when the reference is external (unknown in advance)
+    warnings: tuple[str, ...] = ()  # for the host's log, once per configuration
 
 
 def configure(get: Callable[[str], object]) -> Configuration:
@@ -43,9 +44,10 @@ def configure(get: Callable[[str], object]) -> Configuration:
         c_theta=get("c_theta"), k_omega=get("k_omega"), gamma_omega=get("gamma_omega"),
         yaw_kp=get("yaw_kp"), yaw_kd=get("yaw_kd"))
     controller = QuadrotorController(vehicle, gains)
+    warnings = vehicle.warnings
     source = get("reference_source")
     if source == "external":
-        return Configuration(controller, None, 0.0)
+        return Configuration(controller, None, 0.0, warnings)
     if source != "internal":
         raise ParameterError(f"reference_source = {source!r} must be 'internal' or 'external'",
                              "reference_source", source)
@@ -56,7 +58,7 @@ def configure(get: Callable[[str], object]) -> Configuration:
                              limit)
     feasible = check_feasibility(controller.u_norm_bound, reference, vehicle.gravity, vehicle.mass, vehicle.k_T,
                                  thrust_limit=limit if limit > 0.0 else None)
-    return Configuration(controller, reference, feasible.thrust_bound)
+    return Configuration(controller, reference, feasible.thrust_bound, warnings)
 
 
 def _reference(get) -> Reference:

@@ -14,7 +14,7 @@ so that the error state obeys the thrust-propelled equations for any α and
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -27,6 +27,7 @@ from .yaw import YawTracker
 
 __all__ = [
     "ControllerGains",
+    "InertiaCheck",
     "MeasurementError",
     "QuadrotorCommand",
     "QuadrotorController",
@@ -49,8 +50,18 @@ class MeasurementError(ValueError):
         self.value = value
 
 
-def validate_inertia(inertia, name: str = "inertia") -> tuple[tuple[float, float, float], ...]:
-    """J as a 3x3 tuple: finite, symmetric, positive definite, principal moments obeying the triangle inequality."""
+class InertiaCheck(NamedTuple):
+    matrix: tuple  # J as a symmetric 3x3 tuple of floats
+    warnings: tuple[str, ...]  # what a host should log; the controller works with J anyway
+
+
+def validate_inertia(inertia, name: str = "inertia") -> InertiaCheck:
+    """J as a 3x3 tuple: finite, symmetric and positive definite, which is all the controller needs.
+
+    The controller only applies τ = ω × Jω + J ω̇ with the given J. Principal moments
+    that break the triangle inequality (no rigid body has them, but identified
+    inertias often do by a few percent) are accepted with a warning.
+    """
     try:
         J = np.array(inertia, dtype=float)
     except (TypeError, ValueError):
@@ -73,11 +84,14 @@ def validate_inertia(inertia, name: str = "inertia") -> tuple[tuple[float, float
     if moments[0] <= 0.0:
         raise ParameterError(f"{name} has principal moments {moments.tolist()}: it must be positive definite",
                              name, inertia)
-    if moments[2] > moments[0] + moments[1] + 1e-12 * moments[2]:
-        raise ParameterError(
-            f"{name} has principal moments {moments.tolist()}: no rigid body has one larger than the sum of "
-            "the other two", name, inertia)
-    return tuple(tuple(float(x) for x in row) for row in J)
+    warnings = []
+    excess = moments[2] - (moments[0] + moments[1])
+    if excess > 1e-12 * moments[2]:
+        warnings.append(
+            f"{name} has principal moments {moments.tolist()}: the largest exceeds the sum of the other two by "
+            f"{100.0 * excess / (moments[0] + moments[1]):.3g} %, which no rigid body does (identified inertias "
+            "often do); the controller needs only a symmetric positive definite J and uses this one as given")
+    return InertiaCheck(tuple(tuple(float(x) for x in row) for row in J), tuple(warnings))
 
 
 @dataclass(frozen=True)
@@ -88,10 +102,14 @@ class VehicleParameters:
     inertia: tuple
     k_T: float = 1.0
     gravity: float = 9.81
+    # Messages for the host's log (e.g. an inertia that breaks the triangle inequality); set on construction.
+    warnings: tuple[str, ...] = field(default=(), init=False)
 
     def __post_init__(self):
         object.__setattr__(self, "mass", require_positive("mass", self.mass))
-        object.__setattr__(self, "inertia", validate_inertia(self.inertia))
+        inertia = validate_inertia(self.inertia)
+        object.__setattr__(self, "inertia", inertia.matrix)
+        object.__setattr__(self, "warnings", inertia.warnings)
         object.__setattr__(self, "k_T", require_positive("k_T", self.k_T))
         object.__setattr__(self, "gravity", require_positive("gravity", self.gravity))
 

@@ -123,7 +123,6 @@ def test_feasibility_names_both_numbers():
         (dict(gravity=0.0), "gravity = 0.0"),
         (dict(inertia=((1, 0.5, 0), (0, 1, 0), (0, 0, 1))), r"inertia\[1,2\] = 0.5 differs"),
         (dict(inertia=((1, 0, 0), (0, -1, 0), (0, 0, 1))), "positive definite"),
-        (dict(inertia=((1, 0, 0), (0, 1, 0), (0, 0, 3))), "sum of the other two"),
         (dict(inertia=((1, 0), (0, 1))), "expected 3x3"),
         (dict(inertia=((1, 0, 0), (0, math.inf, 0), (0, 0, 1))), r"inertia\[2,2\] = inf"),
     ],
