@@ -4,6 +4,11 @@
 sup|u| < inf_t |g e3 + p̈_d(t)|. With per-axis bound b_u, sup|u| ≤ sqrt(3)·b_u.
 The thrust then never exceeds m (sup_t |g e3 + p̈_d| + sup|u|)/k_T, whatever
 the initial error.
+
+inf and sup of |g e3 + p̈_d| are exact for the shipped references (closed
+forms; polynomial roots on each minimum-snap segment, see
+``Reference.acceleration_norm_extremes``); a reference without that method is
+sampled densely instead.
 """
 
 from __future__ import annotations
@@ -13,10 +18,10 @@ from typing import NamedTuple
 
 from .errors import InfeasibleReferenceError, require_positive
 
-__all__ = ["Feasibility", "acceleration_extremes", "check_feasibility"]
+__all__ = ["Feasibility", "acceleration_extremes", "check_feasibility", "sampled_acceleration_extremes"]
 
-# Samples per span: the references' accelerations are smooth and vary on the
-# scale of the span, so this resolves their extremes far below any margin that matters.
+# Samples per span for references without exact extremes: enough for one that varies on the
+# scale of its span, not for one of many short segments (their dips fall between the samples).
 _SAMPLES = 4001
 
 
@@ -46,11 +51,23 @@ def _golden_section(f, a: float, b: float) -> float:
 
 
 def acceleration_extremes(reference, gravity: float) -> tuple[float, float]:
-    """(inf, sup) over the reference's time span of |g e3 + p̈_d(t)|.
+    """(inf, sup) over all t of |g e3 + p̈_d(t)|: exact when the reference provides them."""
+    exact = getattr(reference, "acceleration_norm_extremes", None)
+    if exact is not None:
+        try:
+            return exact(gravity)
+        except NotImplementedError:
+            pass
+    return sampled_acceleration_extremes(reference, gravity)
+
+
+def sampled_acceleration_extremes(reference, gravity: float) -> tuple[float, float]:
+    """(inf, sup) over the reference's time span of |g e3 + p̈_d(t)|, sampled.
 
     Sampled densely, then each extreme refined by golden section between the
-    samples beside it: a minimum where the vertical acceleration nearly
-    cancels gravity is a sharp dip that sampling alone would overestimate.
+    samples beside it. Only for references without exact extremes: with many
+    segments a dip narrower than the sample spacing is missed (the inf comes
+    out too high, the sup too low).
     """
 
     def norm(t):

@@ -88,7 +88,16 @@ class Reference:
         """An interval over which sample() takes every value of acceleration it will ever take.
 
         One period for periodic references, the waypoint span for waypoints, (0, 0) for
-        hover; a feasibility check samples it densely to find inf/sup |g e3 + acceleration|.
+        hover; a feasibility check samples it densely to find inf/sup |g e3 + acceleration|
+        when the reference has no ``acceleration_norm_extremes``.
+        """
+        raise NotImplementedError
+
+    def acceleration_norm_extremes(self, gravity: float) -> tuple[float, float]:
+        """(inf, sup) over all t of |gravity e3 + p̈_d(t)|, exactly (closed form or polynomial roots).
+
+        The shipped kinds all provide it; the base class raises NotImplementedError, and the
+        feasibility check then falls back to dense sampling.
         """
         raise NotImplementedError
 
@@ -120,6 +129,9 @@ class Hover(_YawRamp, Reference):
 
     def time_span(self):
         return (0.0, 0.0)
+
+    def acceleration_norm_extremes(self, gravity):
+        return (gravity, gravity)
 
 
 class Circle(_YawRamp, Reference):
@@ -168,6 +180,11 @@ class Circle(_YawRamp, Reference):
 
     def time_span(self):
         return (0.0, self.period)
+
+    def acceleration_norm_extremes(self, gravity):
+        # p̈_d = -r ω² (cos ωt, sin ωt, 0): horizontal, of constant length r ω².
+        value = math.hypot(gravity, self.radius * self.omega * self.omega)
+        return (value, value)
 
 
 class Helix(Circle):
@@ -265,6 +282,11 @@ class FigureEight(_YawRamp, Reference):
 
     def time_span(self):
         return (0.0, self.period)
+
+    def acceleration_norm_extremes(self, gravity):
+        # p̈_d = -a ω² (sin θ, 2 sin 2θ, 0), θ = ωt, is horizontal with |p̈_d|² = a²ω⁴ (x + 16 x (1 - x)),
+        # x = sin²θ ∈ [0, 1]: 0 at θ = 0, largest (17/8)² a²ω⁴ at x = 17/32.
+        return (gravity, math.hypot(gravity, 17.0 / 8.0 * self.size * self.omega * self.omega))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -554,6 +576,96 @@ class MinimumSnap(Reference):
 
     def time_span(self):
         return (self._t_first, self._t_last)
+
+    def acceleration_norm_extremes(self, gravity):
+        """Exact (inf, sup) of |g e3 + p̈_d|: on each segment, at its ends or where the derivative of
+        |g e3 + p̈_d|² (a polynomial of degree 13 in the local time) vanishes.
+
+        Outside the span the reference is at rest, where the norm is g.
+        """
+        lo, hi = _piecewise_acceleration_extremes(self._segments, gravity)
+        return (min(lo, gravity), max(hi, gravity))
+
+
+def _polynomial_roots(coefficients):
+    """Complex roots of each row of ``coefficients`` (descending powers), as a list of 1-D arrays.
+
+    Leading coefficients below 1e-13 of a row's largest are dropped (they move the roots in
+    [0, 1] by far less than the polishing step corrects). Rows of the same remaining degree share
+    one batched eigenvalue call on their companion matrices.
+    """
+    import numpy as np
+
+    c = np.asarray(coefficients, dtype=float)
+    rows, width = c.shape
+    scale = np.abs(c).max(axis=1)
+    significant = np.abs(c) > 1e-13 * scale[:, None]
+    # Index of the first significant coefficient (width for an all-zero row).
+    first = np.where(significant.any(axis=1), significant.argmax(axis=1), width)
+    roots = [np.empty(0, dtype=complex)] * rows
+    for start in np.unique(first):
+        degree = width - 1 - start
+        if degree < 1:
+            continue
+        idx = np.nonzero(first == start)[0]
+        monic = c[idx, start + 1:] / c[idx, start][:, None]
+        companion = np.zeros((len(idx), degree, degree))
+        companion[:, 0, :] = -monic
+        companion[:, np.arange(1, degree), np.arange(degree - 1)] = 1.0
+        values = np.linalg.eigvals(companion)
+        for k, i in enumerate(idx):
+            roots[i] = values[k]
+    return roots
+
+
+def _piecewise_acceleration_extremes(segments, gravity):
+    """(inf, sup) of |g e3 + p̈| over the segments of a piecewise polynomial (see MinimumSnap._build)."""
+    import numpy as np
+
+    # Acceleration coefficients in the local time s ∈ [0, 1], real-time units, ascending powers: (K, 3, 8).
+    acc = np.array([[channel[2][::-1] for channel in channels[:3]] for _, _, channels in segments])
+    acc[:, 2, 0] += gravity  # g e3 + p̈
+    k_seg, _, width = acc.shape
+    # f = |g e3 + p̈|² (degree 14) and f' (degree 13), ascending.
+    f = np.zeros((k_seg, 2 * width - 1))
+    for j in range(width):
+        f[:, j:j + width] += np.einsum("ka,kab->kb", acc[:, :, j], acc)
+    df = f[:, 1:] * np.arange(1, f.shape[1])
+    roots = _polynomial_roots(df[:, ::-1])
+
+    # Candidates: both ends of each segment and every root near [0, 1] (a real double root may come
+    # back with a small imaginary part), polished by Newton steps on f'. Extra candidates only
+    # lower the inf / raise the sup towards their true values, never past them.
+    seg_index = [np.arange(k_seg), np.arange(k_seg)]
+    points = [np.zeros(k_seg), np.ones(k_seg)]
+    for i, z in enumerate(roots):
+        keep = z[(np.abs(z.imag) < 0.1) & (z.real > -0.05) & (z.real < 1.05)].real
+        if keep.size:
+            seg_index.append(np.full(keep.size, i))
+            points.append(np.clip(keep, 0.0, 1.0))
+    seg = np.concatenate(seg_index)
+    s = np.concatenate(points)
+    ddf = df[:, 1:] * np.arange(1, df.shape[1])
+    polished = s.copy()
+    for _ in range(3):
+        d1 = _horner(df[seg], polished)
+        d2 = _horner(ddf[seg], polished)
+        step = np.where(d2 != 0.0, d1 / np.where(d2 != 0.0, d2, 1.0), 0.0)
+        polished = np.clip(polished - step, 0.0, 1.0)
+    seg = np.concatenate([seg, seg])
+    s = np.concatenate([s, polished])
+    # The norm from the acceleration itself (as sample() computes it), not from f.
+    a = acc[seg]
+    values = np.sqrt(sum(_horner(a[:, c, :], s) ** 2 for c in range(3)))
+    return float(values.min()), float(values.max())
+
+
+def _horner(coefficients, s):
+    """Row-wise polynomial values: coefficients (N, d+1) ascending, s (N,)."""
+    out = coefficients[:, -1].copy()
+    for j in range(coefficients.shape[1] - 2, -1, -1):
+        out = out * s + coefficients[:, j]
+    return out
 
 
 def _as_list(name: str, value, what: str) -> list:
