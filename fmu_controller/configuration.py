@@ -11,7 +11,7 @@ from typing import Callable, NamedTuple
 
 from .errors import ParameterError, require_finite
 from .feasibility import check_feasibility
-from .quadrotor import ControllerGains, QuadrotorController, VehicleParameters
+from .quadrotor import ControllerGains, QuadrotorController, ThrustEstimator, VehicleParameters, require_boolean
 from .references import Reference, make_reference
 
 __all__ = ["Configuration", "configure"]
@@ -27,6 +27,8 @@ class Configuration(NamedTuple):
     controller: QuadrotorController
     reference: Reference | None  # None: the reference comes from outside, sample by sample
     thrust_bound: float  # 0 when the reference is external (unknown in advance)
+    # A fresh estimate ϑ̂ = m/k_T when adaptive_thrust is on (the host's state from then on), else None.
+    estimator: ThrustEstimator | None = None
     warnings: tuple[str, ...] = ()  # for the host's log, once per configuration
 
 
@@ -42,12 +44,14 @@ def configure(get: Callable[[str], object]) -> Configuration:
         velocity_gain=get("velocity_gain"), velocity_bound=get("velocity_bound"), beta=get("beta"),
         k_sigma=get("k_sigma"), stretch=None if stretch == 0.0 else stretch, k_theta=get("k_theta"),
         c_theta=get("c_theta"), k_omega=get("k_omega"), gamma_omega=get("gamma_omega"),
-        yaw_kp=get("yaw_kp"), yaw_kd=get("yaw_kd"))
+        yaw_kp=get("yaw_kp"), yaw_kd=get("yaw_kd"),
+        **_adaptation(get))
     controller = QuadrotorController(vehicle, gains)
+    estimator = controller.new_estimator()
     warnings = vehicle.warnings
     source = get("reference_source")
     if source == "external":
-        return Configuration(controller, None, 0.0, warnings)
+        return Configuration(controller, None, 0.0, estimator, warnings)
     if source != "internal":
         raise ParameterError(f"reference_source = {source!r} must be 'internal' or 'external'",
                              "reference_source", source)
@@ -57,8 +61,16 @@ def configure(get: Callable[[str], object]) -> Configuration:
         raise ParameterError(f"thrust_limit = {limit!r} must be positive, or 0 for no known limit", "thrust_limit",
                              limit)
     feasible = check_feasibility(controller.u_norm_bound, reference, vehicle.gravity, vehicle.mass, vehicle.k_T,
-                                 thrust_limit=limit if limit > 0.0 else None)
-    return Configuration(controller, reference, feasible.thrust_bound, warnings)
+                                 thrust_limit=limit if limit > 0.0 else None,
+                                 thrust_ratio_max=controller.thrust_ratio_max)
+    return Configuration(controller, reference, feasible.thrust_bound, estimator, warnings)
+
+
+def _adaptation(get) -> dict:
+    """The unknown-thrust-scale parameters (the gain and interval are checked only when adaptive)."""
+    return {"adaptive_thrust": require_boolean("adaptive_thrust", get("adaptive_thrust")),
+            "adaptation_gain": get("adaptation_gain"), "thrust_ratio_min": get("thrust_ratio_min"),
+            "thrust_ratio_max": get("thrust_ratio_max")}
 
 
 def _reference(get) -> Reference:

@@ -1,9 +1,10 @@
-"""Feasibility of a reference with a gain set, and the resulting thrust bound (docs/controller.md, section 5).
+"""Feasibility of a reference with a gain set, and the resulting thrust bound (docs/controller.md, sections 5 and 6).
 
 |T*| = |g e3 + p̈_d + u| stays away from zero for every state exactly when
 sup|u| < inf_t |g e3 + p̈_d(t)|. With per-axis bound b_u, sup|u| ≤ sqrt(3)·b_u.
 The thrust then never exceeds m (sup_t |g e3 + p̈_d| + sup|u|)/k_T, whatever
-the initial error.
+the initial error; with the adaptive thrust T = ϑ̂ a, ϑ̂ ≤ ϑ_max, the bound is
+ϑ_max (sup_t |g e3 + p̈_d| + sup|u|).
 
 inf and sup of |g e3 + p̈_d| are exact for the shipped references (closed
 forms; polynomial roots on each minimum-snap segment, see
@@ -92,24 +93,30 @@ def sampled_acceleration_extremes(reference, gravity: float) -> tuple[float, flo
 
 
 def check_feasibility(u_norm_bound: float, reference, gravity: float, mass: float, k_T: float,
-                      thrust_limit: float | None = None) -> Feasibility:
+                      thrust_limit: float | None = None, thrust_ratio_max: float = 1.0) -> Feasibility:
     """Refuse a reference that lets T* vanish; return the numbers otherwise.
 
     With ``thrust_limit`` (the vehicle's largest thrust, in thrust units), also
-    refuse a combination whose thrust bound exceeds it.
+    refuse a combination whose thrust bound exceeds it. ``thrust_ratio_max`` is
+    ϑ_max k_T / m for the adaptive thrust T = ϑ̂ a (1: the nominal T = m a / k_T).
     """
     require_positive("gravity", gravity)
+    require_positive("thrust_ratio_max", thrust_ratio_max)
     lo, hi = acceleration_extremes(reference, gravity)
-    thrust_bound = mass * (hi + u_norm_bound) / k_T
+    thrust_bound = thrust_ratio_max * mass * (hi + u_norm_bound) / k_T
     if not u_norm_bound < lo:
         raise InfeasibleReferenceError(
             f"infeasible: sup|u| = {u_norm_bound:.6g} m/s² is not below inf|g e3 + p̈_d| = {lo:.6g} m/s² "
             f"for the {reference.kind} reference: lower the position/velocity bounds or slow the reference",
             "reference", (u_norm_bound, lo))
     if thrust_limit is not None and thrust_bound > thrust_limit:
+        if thrust_ratio_max == 1.0:
+            formula = "m (sup|g e3 + p̈_d| + sup|u|)/k_T with"
+        else:  # the adaptive thrust: ϑ_max = thrust_ratio_max m/k_T
+            formula = f"thrust_ratio_max m (sup|g e3 + p̈_d| + sup|u|)/k_T with thrust_ratio_max = {thrust_ratio_max:.6g},"
         raise InfeasibleReferenceError(
             f"infeasible: the controller may command thrust up to {thrust_bound:.6g} "
-            f"(m (sup|g e3 + p̈_d| + sup|u|)/k_T with sup|g e3 + p̈_d| = {hi:.6g} m/s², sup|u| = "
+            f"({formula} sup|g e3 + p̈_d| = {hi:.6g} m/s², sup|u| = "
             f"{u_norm_bound:.6g} m/s²), above the vehicle's thrust limit {thrust_limit:.6g}",
             "thrust_limit", thrust_limit)
     return Feasibility(u_norm_bound, lo, hi, thrust_bound, lo - u_norm_bound)

@@ -4,11 +4,14 @@ From the measured position, velocity, rotation R (body to world) and body
 angular velocity ω, and a reference sample, it computes the thrust T and the
 body torque τ:
 
-    T = m a / k_T
+    T = m a / k_T     (or T = ϑ̂ a with an estimate ϑ̂ of ϑ = m/k_T, section 6)
     τ = ω × Jω + J e3 τ3 + J (e3 × (Rᵀ α - ω ω_z))
 
 so that the error state obeys the thrust-propelled equations for any α and
 τ3; α comes from :mod:`.thrust_propelled`, τ3 from :mod:`.yaw`.
+
+:class:`ThrustEstimator` holds ϑ̂ (one float: controller state a host saves,
+restores and resets) and advances it once per sampling period.
 """
 
 from __future__ import annotations
@@ -31,7 +34,9 @@ __all__ = [
     "MeasurementError",
     "QuadrotorCommand",
     "QuadrotorController",
+    "ThrustEstimator",
     "VehicleParameters",
+    "require_boolean",
     "validate_inertia",
     "validate_measurement",
 ]
@@ -94,6 +99,15 @@ def validate_inertia(inertia, name: str = "inertia") -> InertiaCheck:
     return InertiaCheck(tuple(tuple(float(x) for x in row) for row in J), tuple(warnings))
 
 
+def require_boolean(name: str, value) -> bool:
+    """A Boolean parameter: True/False (or the integers 1/0 some hosts pass)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)) and value in (0, 1):
+        return bool(value)
+    raise ParameterError(f"{name} = {value!r} must be a Boolean (true or false)", name, value)
+
+
 @dataclass(frozen=True)
 class VehicleParameters:
     """What the controller knows of the vehicle: mass (kg), inertia J (kg m², body frame), k_T, g (m/s²)."""
@@ -125,6 +139,13 @@ class ControllerGains:
     1/σ̄³). Attitude: ``k_theta`` (1/s), ``c_theta`` (weight of V_θ = c_θ ξ),
     ``k_omega`` (1/s), ``gamma_omega`` (weight of |e_ω|²/2). Yaw: ``yaw_kp``
     (1/s²), ``yaw_kd`` (1/s).
+
+    Unknown thrust scale (docs/controller.md, section 6): with ``adaptive_thrust``
+    the thrust is T = ϑ̂ a, where ϑ̂ estimates ϑ = m/k_T within
+    [``thrust_ratio_min``, ``thrust_ratio_max``] × the nominal m/k_T, starts at
+    the nominal value and follows ϑ̂̇ = Proj(-γ_ϑ a Φ) with γ_ϑ =
+    ``adaptation_gain`` (ϑ̂ in units of m/k_T, so γ_ϑ scales with the vehicle:
+    γ_ϑ = (m/k_T)/g² makes the adaptation about as fast as the position loop).
     """
 
     double_integrator: int = 2
@@ -142,6 +163,10 @@ class ControllerGains:
     gamma_omega: float = 1.0
     yaw_kp: float = 4.0
     yaw_kd: float = 4.0
+    adaptive_thrust: bool = False
+    adaptation_gain: float = 0.0104
+    thrust_ratio_min: float = 0.5
+    thrust_ratio_max: float = 1.15
 
     def build_law(self):
         sigma = make_saturation(self.saturation, self.position_gain, self.position_bound, "position_gain",
@@ -165,6 +190,70 @@ class QuadrotorCommand(NamedTuple):
     a: float  # m/s²
     alpha: Vec3  # rad/s²
     tau3: float  # yaw acceleration command, rad/s²
+    thrust_ratio_estimate: float = 1.0  # ϑ̂ k_T / m, the thrust scale used relative to the nominal m/k_T
+    phi: float = math.nan  # Φ = ∂V/∂v · n (section 6), computed when a thrust scale is given
+
+
+class ThrustEstimator:
+    """The estimate ϑ̂ of ϑ = m/k_T (thrust units per m/s² of a), and its sampled-data update.
+
+    ϑ̂ stays in [lower, upper] = [thrust_ratio_min, thrust_ratio_max] × nominal and starts at
+    the nominal m/k_T. The continuous law is ϑ̂̇ = Proj(-γ_ϑ a Φ): the rate, except zero at a
+    bound when it points outwards. ``advance(h, command)`` integrates it exactly over one
+    sampling period with the rate held at its value at the start of the period (as the
+    command is), which is ϑ̂ + h r clipped to [lower, upper] (docs/controller.md, section 6).
+
+    ``estimate`` is the whole state: one float, to save, restore and reset.
+    """
+
+    __slots__ = ("nominal", "gain", "lower", "upper", "estimate")
+
+    def __init__(self, nominal: float, gain: float, ratio_min: float, ratio_max: float):
+        self.nominal = nominal
+        self.gain = gain
+        self.lower = ratio_min * nominal
+        self.upper = ratio_max * nominal
+        self.estimate = nominal
+
+    def __repr__(self) -> str:
+        return (f"ThrustEstimator(nominal={self.nominal!r}, gain={self.gain!r}, lower={self.lower!r}, "
+                f"upper={self.upper!r}, estimate={self.estimate!r})")
+
+    @property
+    def ratio(self) -> float:
+        """ϑ̂ k_T / m: 1 when the estimate is the nominal value (the output thrust_ratio_estimate)."""
+        return self.estimate / self.nominal
+
+    def reset(self) -> None:
+        self.estimate = self.nominal
+
+    def rate(self, command) -> float:
+        """The unprojected rate -γ_ϑ a Φ at a command computed with the current estimate."""
+        return -self.gain * command.a * command.phi
+
+    def projected_rate(self, command) -> float:
+        """Proj(-γ_ϑ a Φ): the continuous-time law at the current estimate."""
+        r = self.rate(command)
+        if (r > 0.0 and self.estimate >= self.upper) or (r < 0.0 and self.estimate <= self.lower):
+            return 0.0
+        return r
+
+    def advance(self, h: float, command) -> float:
+        """ϑ̂ ← clip(ϑ̂ - h γ_ϑ a Φ) over one sampling period of length h ≥ 0; returns the new ϑ̂."""
+        x = self.estimate + h * self.rate(command)
+        if not x == x:  # nan (a command computed without a thrust scale, or not finite): refuse, keep ϑ̂
+            raise ValueError(f"the thrust estimate update is not finite (a = {command.a!r}, Φ = {command.phi!r})")
+        self.estimate = min(max(x, self.lower), self.upper)
+        return self.estimate
+
+    def restore(self, estimate) -> None:
+        """Set ϑ̂ from a saved state; refuses a value outside [lower, upper] (another configuration's)."""
+        x = require_finite("thrust estimate", estimate)
+        if not self.lower <= x <= self.upper:
+            raise ParameterError(
+                f"thrust estimate = {x!r} is outside [{self.lower!r}, {self.upper!r}] "
+                "(thrust_ratio_min, thrust_ratio_max times m/k_T)", "thrust estimate", estimate)
+        self.estimate = x
 
 
 class QuadrotorController:
@@ -179,14 +268,41 @@ class QuadrotorController:
         self.yaw = YawTracker(gains.yaw_kp, gains.yaw_kd)
         self._J = vehicle.inertia
         self._thrust_scale = vehicle.mass / vehicle.k_T
+        self.adaptive = require_boolean("adaptive_thrust", gains.adaptive_thrust)
+        if self.adaptive:
+            self._adaptation = _adaptation_parameters(gains)
+        else:
+            self._adaptation = None
 
     @property
     def u_norm_bound(self) -> float:
         """sup |u| over R³ (m/s²)."""
         return self.core.u_norm_bound
 
-    def compute(self, position, velocity, R, omega, reference) -> QuadrotorCommand:
-        """R is row-major, 9 floats (R[i,j] = row i, column j, body to world); reference a ReferenceSample."""
+    @property
+    def nominal_thrust_scale(self) -> float:
+        """m / k_T of the vehicle parameters."""
+        return self._thrust_scale
+
+    @property
+    def thrust_ratio_max(self) -> float:
+        """Largest ϑ̂ k_T / m the thrust may use: thrust_ratio_max when adaptive, else 1."""
+        return self._adaptation[2] if self.adaptive else 1.0
+
+    def new_estimator(self) -> ThrustEstimator | None:
+        """A fresh ϑ̂ at the nominal m/k_T when adaptive_thrust is on, else None."""
+        if not self.adaptive:
+            return None
+        gain, ratio_min, ratio_max = self._adaptation
+        return ThrustEstimator(self._thrust_scale, gain, ratio_min, ratio_max)
+
+    def compute(self, position, velocity, R, omega, reference, thrust_scale: float | None = None
+                ) -> QuadrotorCommand:
+        """R is row-major, 9 floats (R[i,j] = row i, column j, body to world); reference a ReferenceSample.
+
+        ``thrust_scale`` ϑ̂ (an estimate of m/k_T) makes the thrust ϑ̂ a and adds Φ to the
+        command; None means the nominal m a / k_T.
+        """
         pd = reference.position
         vd = reference.velocity
         acc = reference.acceleration
@@ -206,7 +322,7 @@ class QuadrotorController:
         nRw = n[0] * Rw0 + n[1] * Rw1 + n[2] * Rw2
         w3 = (Rw0 - nRw * n[0], Rw1 - nRw * n[1], Rw2 - nRw * n[2])
 
-        out = self.core.evaluate(p, v, n, w3, g, reference.jerk, reference.snap)
+        out = self.core.evaluate(p, v, n, w3, g, reference.jerk, reference.snap, thrust_scale is not None)
         alpha = out.alpha
 
         # Yaw: n̈ = ω̇3 × n + ω3 × ṅ with ω̇3 = n × α.
@@ -230,10 +346,29 @@ class QuadrotorController:
             w2 * Jw0 - w0 * Jw2 + J1[0] * wd0 + J1[1] * wd1 + J1[2] * wd2,
             w0 * Jw1 - w1 * Jw0 + J2[0] * wd0 + J2[1] * wd1 + J2[2] * wd2,
         )
+        if thrust_scale is None:
+            return QuadrotorCommand(
+                self._thrust_scale * out.a, torque, out.V, out.W, out.xi, out.e_omega_norm, p,
+                (pd[0], pd[1], pd[2]), yaw_error, out.a, alpha, tau3,
+            )
         return QuadrotorCommand(
-            self._thrust_scale * out.a, torque, out.V, out.W, out.xi, out.e_omega_norm, p,
-            (pd[0], pd[1], pd[2]), yaw_error, out.a, alpha, tau3,
+            thrust_scale * out.a, torque, out.V, out.W, out.xi, out.e_omega_norm, p,
+            (pd[0], pd[1], pd[2]), yaw_error, out.a, alpha, tau3, thrust_scale / self._thrust_scale, out.phi,
         )
+
+
+def _adaptation_parameters(gains: ControllerGains) -> tuple[float, float, float]:
+    """(γ_ϑ, thrust_ratio_min, thrust_ratio_max), checked: 0 < min ≤ 1 ≤ max, γ_ϑ > 0."""
+    gain = require_positive("adaptation_gain", gains.adaptation_gain)
+    ratio_min = require_positive("thrust_ratio_min", gains.thrust_ratio_min)
+    ratio_max = require_positive("thrust_ratio_max", gains.thrust_ratio_max)
+    if ratio_min > 1.0:
+        raise ParameterError(f"thrust_ratio_min = {ratio_min!r} must not exceed 1: the estimate starts at the "
+                             "nominal m/k_T, which must lie in the interval", "thrust_ratio_min", ratio_min)
+    if ratio_max < 1.0:
+        raise ParameterError(f"thrust_ratio_max = {ratio_max!r} must not be below 1: the estimate starts at the "
+                             "nominal m/k_T, which must lie in the interval", "thrust_ratio_max", ratio_max)
+    return gain, ratio_min, ratio_max
 
 
 def validate_measurement(position, velocity, R, omega) -> None:

@@ -76,3 +76,188 @@ def test_phi_is_the_v_derivative_of_the_whole_V_along_n(ctrl):
         checked += 1
     assert checked > 350
     print(f"worst |Φ - finite difference| / (1 + |Φ|) = {worst:.2e}")
+
+
+# ---------------------------------------------------------------------------------------------
+# dV/dt along the true flow
+
+
+def true_flow(ctrl, t, x, ratio):
+    """The error dynamics when the plant's ϑ = m/k_T is ``ratio`` times the controller's thrust scale ϑ̂:
+    v̇ = (ϑ̂/ϑ) a n - g = a n - g - (k_T/m) ϑ̃ a n, everything else as in the nominal flow."""
+    p, v, n, w3 = x[:3], x[3:6], x[6:9], x[9:12]
+    g, g_dot, g_ddot = reference(t)
+    out = ctrl.evaluate(tuple(p), tuple(v), tuple(n), tuple(w3), g, g_dot, g_ddot, phi=True)
+    dx = np.concatenate([v, out.a * n / ratio - np.array(g), np.cross(w3, n), np.cross(n, out.alpha)])
+    return dx, out
+
+
+@pytest.mark.parametrize("ctrl", list(core_controllers()))
+@pytest.mark.parametrize("ratio", [0.7, 1.25, 1.5])
+def test_V_changes_by_the_thrust_error_term_along_the_true_flow(ctrl, ratio):
+    """dV/dt = -W - (k_T/m) ϑ̃ a Φ with (k_T/m) ϑ̃ = 1 - ϑ̂/ϑ: the identity the adaptive law rests on."""
+    rng = np.random.default_rng(int(ratio * 100))
+    checked = 0
+    for t, p, v, n, w3 in random_states(rng, 100):
+        x = np.concatenate([p, v, n, w3])
+        dx, out = true_flow(ctrl, t, x, ratio)
+        if out.xi > 1.95:
+            continue
+        h = 1e-5
+        xp, xm = x + h * dx, x - h * dx
+        for y in (xp, xm):  # stay on the state manifold: |n| = 1
+            y[6:9] /= np.linalg.norm(y[6:9])
+        Vp = true_flow(ctrl, t + h, xp, ratio)[1].V
+        Vm = true_flow(ctrl, t - h, xm, ratio)[1].V
+        dV = (Vp - Vm) / (2 * h)
+        predicted = -out.W - (1.0 - 1.0 / ratio) * out.a * out.phi
+        assert dV == pytest.approx(predicted, rel=1e-5, abs=1e-6 * (1 + out.V) + 10 * EPS * max(abs(Vp), abs(Vm)) / h)
+        checked += 1
+    assert checked > 80
+
+
+# ---------------------------------------------------------------------------------------------
+# The quadrotor-level command and the estimator
+
+from continuous_loop import INERTIA, rotation_x, rotation_z  # noqa: E402
+from fmu_controller.errors import ParameterError  # noqa: E402
+from fmu_controller.quadrotor import (  # noqa: E402
+    ControllerGains,
+    QuadrotorController,
+    ThrustEstimator,
+    VehicleParameters,
+)
+from fmu_controller.references import make_reference  # noqa: E402
+
+VEHICLE = VehicleParameters(mass=1.0, inertia=INERTIA, k_T=1.0, gravity=G)
+LOOSE = dict(adaptive_thrust=True, adaptation_gain=0.0104, thrust_ratio_min=0.5, thrust_ratio_max=2.0)
+
+
+def test_command_with_a_thrust_scale():
+    """T = ϑ̂ a; V, W, τ unchanged; Φ = ∂V/∂v · n in the measured velocity with position, R and ω held."""
+    vehicle = VehicleParameters(mass=1.3, inertia=INERTIA, k_T=0.9, gravity=G)
+    rng = np.random.default_rng(4)
+    reference_ = make_reference("figure8", center=(0, 0, 1), size=1.0, period=9.0)
+    for option in (1, 2):
+        controller = QuadrotorController(vehicle, ControllerGains(double_integrator=option, **LOOSE))
+        for _ in range(40):
+            R = rotation_z(rng.uniform(-3, 3)) @ rotation_x(rng.uniform(0, 2.0))
+            pos, vel, w = rng.normal(size=3) * 2, rng.normal(size=3), rng.normal(size=3)
+            ref = reference_.sample(rng.uniform(0, 9))
+            nominal = controller.compute(pos, vel, tuple(R.ravel()), tuple(w), ref)
+            scale = rng.uniform(0.7, 2.0) * vehicle.mass / vehicle.k_T
+            c = controller.compute(pos, vel, tuple(R.ravel()), tuple(w), ref, thrust_scale=scale)
+            assert c.thrust == scale * c.a and c.a == nominal.a
+            assert c.thrust_ratio_estimate == pytest.approx(scale * vehicle.k_T / vehicle.mass, rel=1e-15)
+            assert nominal.thrust_ratio_estimate == 1.0 and math.isnan(nominal.phi)
+            assert (c.torque, c.lyapunov, c.lyapunov_decrease) == (nominal.torque, nominal.lyapunov,
+                                                                    nominal.lyapunov_decrease)
+            n = R[:, 2]
+            h = 1e-4
+
+            def V(k):
+                return controller.compute(pos, vel + k * h * n, tuple(R.ravel()), tuple(w), ref).lyapunov
+
+            fd, magnitude = central_difference(lambda dh: V(dh / h), h)
+            assert abs(c.phi - fd) <= 1e-7 * (1 + abs(fd)) + 10 * EPS * magnitude / h
+
+
+def test_estimator_state_and_update():
+    controller = QuadrotorController(VEHICLE, ControllerGains(**LOOSE))
+    est = controller.new_estimator()
+    assert isinstance(est, ThrustEstimator)
+    assert (est.estimate, est.ratio, est.lower, est.upper) == (1.0, 1.0, 0.5, 2.0)
+    assert QuadrotorController(VEHICLE, ControllerGains()).new_estimator() is None
+    ref = make_reference("hover").sample(0.0)
+    R = tuple(rotation_x(0.3).ravel())
+    c = controller.compute((0.5, -0.2, 0.4), (0.1, 0.3, -0.6), R, (0.1, 0.0, 0.2), ref, thrust_scale=est.estimate)
+    r = -est.gain * c.a * c.phi
+    assert est.rate(c) == r and r != 0.0
+    h = 1e-3
+    assert est.advance(h, c) == est.estimate == 1.0 + h * r
+    # at a bound the outward part is clipped, exactly what the projected flow does with the rate held
+    est.estimate = est.upper if r > 0 else est.lower
+    assert est.projected_rate(c) == 0.0
+    assert est.advance(1.0, c) in (est.lower, est.upper)
+    est.estimate = 1.0
+    assert est.advance(1e6, c) == (est.upper if r > 0 else est.lower)
+    est.reset()
+    assert est.estimate == 1.0
+    # the state is one float: save, restore
+    est.advance(h, c)
+    saved = est.estimate
+    other = controller.new_estimator()
+    other.restore(saved)
+    assert other.estimate == saved
+    with pytest.raises(ParameterError, match="outside"):
+        other.restore(2.5)
+    with pytest.raises(ParameterError, match="thrust estimate = nan"):
+        other.restore(math.nan)
+    # a command without Φ cannot advance the estimate
+    with pytest.raises(ValueError, match="not finite"):
+        other.advance(h, controller.compute((0, 0, 1), (0, 0, 0), R, (0, 0, 0), ref))
+    assert other.estimate == saved
+
+
+def test_sampled_update_is_the_exact_projected_flow_of_the_held_rate_and_never_moves_away_from_the_truth():
+    """clip(ϑ̂ + h r) solves ϑ̂' = Proj(r) over h for r held; and |clip(x) - ϑ| ≤ |x - ϑ| for ϑ inside."""
+    rng = np.random.default_rng(9)
+    est = ThrustEstimator(0.8, 0.01, 0.5, 2.0)
+    for _ in range(2000):
+        x0 = rng.uniform(est.lower, est.upper)
+        r = rng.normal() * rng.choice([0.01, 1.0, 100.0])
+        h = rng.uniform(0, 0.1)
+        # the projected flow with r held: linear until the bound, then at rest
+        t_hit = ((est.upper if r > 0 else est.lower) - x0) / r if r else math.inf
+        exact = x0 + r * min(h, t_hit)
+        est.estimate = x0
+        command = type("C", (), {"a": 1.0, "phi": -r / est.gain})()
+        assert est.advance(h, command) == pytest.approx(exact, abs=1e-15)
+        truth = rng.uniform(est.lower, est.upper)
+        assert abs(est.estimate - truth) <= abs(x0 + h * r - truth) + 1e-15
+
+
+@pytest.mark.parametrize("changes, match", [
+    (dict(adaptive_thrust="yes"), "adaptive_thrust = 'yes' must be a Boolean"),
+    (dict(adaptive_thrust=2), "adaptive_thrust = 2 must be a Boolean"),
+    (dict(adaptation_gain=0.0), "adaptation_gain = 0.0 must be positive"),
+    (dict(adaptation_gain=math.inf), "adaptation_gain = inf must be finite"),
+    (dict(thrust_ratio_min=0.0), "thrust_ratio_min = 0.0 must be positive"),
+    (dict(thrust_ratio_min=1.1), "thrust_ratio_min = 1.1 must not exceed 1"),
+    (dict(thrust_ratio_max=0.9), "thrust_ratio_max = 0.9 must not be below 1"),
+    (dict(thrust_ratio_max=math.nan), "thrust_ratio_max = nan must be finite"),
+])
+def test_adaptation_parameters_are_checked(changes, match):
+    from cosim.vehicles import fmu_parameters, load_vehicle
+    from fmu_controller.configuration import configure
+
+    flat = fmu_parameters(load_vehicle("quadrotor_1kg"), "controller") | {"adaptive_thrust": True} | changes
+    with pytest.raises(ParameterError, match=match) as error:
+        configure(flat.__getitem__)
+    assert error.value.name == next(iter(changes))
+    # the gain and interval are only checked when they are used
+    if "adaptive_thrust" not in changes:
+        flat["adaptive_thrust"] = False
+        assert configure(flat.__getitem__).estimator is None
+
+
+def test_configuration_thrust_bound_and_feasibility_account_for_the_largest_estimate():
+    from cosim.vehicles import fmu_parameters, load_vehicle
+    from fmu_controller.configuration import configure
+    from fmu_controller.errors import InfeasibleReferenceError
+
+    for vehicle in ("quadrotor_1kg", "crazyflie"):
+        flat = fmu_parameters(load_vehicle(vehicle), "controller")
+        assert flat["adaptive_thrust"] is False
+        nominal = configure(flat.__getitem__)
+        assert nominal.estimator is None
+        flat["adaptive_thrust"] = True
+        adaptive = configure(flat.__getitem__)
+        assert adaptive.estimator.estimate == flat["mass"] / flat["k_T"]
+        assert adaptive.thrust_bound == pytest.approx(flat["thrust_ratio_max"] * nominal.thrust_bound, rel=1e-15)
+        assert adaptive.thrust_bound <= flat["thrust_limit"]
+        flat["thrust_ratio_max"] = 1.5
+        with pytest.raises(InfeasibleReferenceError, match="thrust_ratio_max = 1.5"):
+            configure(flat.__getitem__)
+        flat["thrust_limit"] = 0.0  # unknown limit: any interval goes, the bound says what it costs
+        assert configure(flat.__getitem__).thrust_bound == pytest.approx(1.5 * nominal.thrust_bound, rel=1e-15)
