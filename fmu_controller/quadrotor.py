@@ -155,7 +155,7 @@ class ControllerGains:
     velocity_gain: float = 2.0
     velocity_bound: float = 2.5
     beta: float = 0.5
-    k_sigma: float = 1.0
+    k_sigma: float = 0.25
     stretch: float | None = None
     k_theta: float = 4.0
     c_theta: float = 10.0

@@ -162,3 +162,67 @@ def test_building_and_checking_a_5000_segment_reference_is_quick():
     print(f"5000 segments: build {built - start:.3f} s, exact feasibility check {checked - built:.3f} s "
           f"(inf {check.min_gravity_norm:.6f}, sup {check.max_gravity_norm:.6f} m/s²)")
     assert checked - built < 5.0
+
+
+# ---------------------------------------------------------------------------------------------
+# The shipped defaults: both double-integrator options feasible for both vehicles on every scenario
+
+from cosim.vehicles import fmu_parameters, load_vehicle  # noqa: E402
+from fmu_controller.configuration import configure  # noqa: E402
+from fmu_controller.errors import InfeasibleReferenceError  # noqa: E402
+
+VEHICLES = ("quadrotor_1kg", "crazyflie")
+SCENARIOS = {  # the shipped ones: the vehicle files' figure-eight and waypoints, the SSP circle, a 0.3 Hz circle
+    "hover": {"trajectory": "hover"},
+    "circle 1 m 8 s": {"trajectory": "circle", "trajectory_size": 1.0, "trajectory_period": 8.0},
+    "circle 1 m 0.3 Hz": {"trajectory": "circle", "trajectory_size": 1.0, "trajectory_period": 1.0 / 0.3},
+    "figure8 1 m 10 s": {"trajectory": "figure8", "trajectory_size": 1.0, "trajectory_period": 10.0},
+    "waypoints": {"trajectory": "waypoints"},
+}
+
+
+def shipped(vehicle, scenario, **changes):
+    return fmu_parameters(load_vehicle(vehicle), "controller") | SCENARIOS[scenario] | changes
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_both_options_are_feasible_with_the_shipped_defaults(vehicle):
+    for scenario in SCENARIOS:
+        for option in (1, 2):
+            for adaptive in (False, True):
+                flat = shipped(vehicle, scenario, double_integrator=option, adaptive_thrust=adaptive)
+                configured = configure(flat.__getitem__)  # raises when infeasible
+                controller = configured.controller
+                lo, hi = acceleration_extremes(configured.reference, G)
+                margin = lo - controller.u_norm_bound
+                assert margin > 1.0, (scenario, option)  # m/s², a margin, not a near miss
+                assert configured.thrust_bound <= flat["thrust_limit"]
+                print(f"{vehicle} {scenario} option {option} adaptive {adaptive}: sup|u| "
+                      f"{controller.u_norm_bound:.4f} < inf|g e3 + p̈_d| {lo:.4f} m/s², thrust bound "
+                      f"{configured.thrust_bound:.4g} of {flat['thrust_limit']:.4g}")
+
+
+def test_option1_with_the_former_k_sigma_was_refused():
+    """k_sigma = 1 made Option 1's sup|u| = sqrt(3)(M (k_σ + σ̄') + ϱ̄) = 10.4479 m/s², above g."""
+    with pytest.raises(InfeasibleReferenceError,
+                       match=r"sup\|u\| = 10.4479 m/s² is not below inf\|g e3 \+ p̈_d\| = 9.81 m/s²"):
+        configure(shipped("quadrotor_1kg", "hover", double_integrator=1, k_sigma=1.0).__getitem__)
+
+
+CONVERGENCE = [(vehicle, option, scenario) for vehicle in VEHICLES for option in (1, 2) for scenario in SCENARIOS]
+
+
+@pytest.mark.parametrize("vehicle, option, scenario", [
+    pytest.param(*case, id=f"{case[0]}-option{case[1]}-{case[2].replace(' ', '_')}",
+                 marks=() if case[2] == "figure8 1 m 10 s" else pytest.mark.slow)
+    for case in CONVERGENCE])
+def test_both_options_converge_with_the_shipped_defaults(vehicle, option, scenario):
+    from continuous_loop import rotation_x, rotation_z, simulate
+
+    configured = configure(shipped(vehicle, scenario, double_integrator=option).__getitem__)
+    R0 = rotation_z(0.7) @ rotation_x(math.radians(120.0))
+    run = simulate(configured.controller, configured.reference, (-3.0, 4.0, -2.0), R0, t_end=40.0, samples=801)
+    assert np.max(np.abs(run.V - run.V[0] + run.integral_W)) < 1e-7 * run.V[0]
+    assert np.max(np.diff(run.V)) <= 1e-12 * run.V[0]
+    assert run.position_error[-1] < 1e-3
+    assert np.max(np.abs(run.thrust)) <= configured.thrust_bound
