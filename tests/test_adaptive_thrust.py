@@ -261,3 +261,145 @@ def test_configuration_thrust_bound_and_feasibility_account_for_the_largest_esti
             configure(flat.__getitem__)
         flat["thrust_limit"] = 0.0  # unknown limit: any interval goes, the bound says what it costs
         assert configure(flat.__getitem__).thrust_bound == pytest.approx(1.5 * nominal.thrust_bound, rel=1e-15)
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed loops on plants whose m or k_T differ from the controller's
+
+from adaptive_loop import simulate  # noqa: E402
+from fmu_controller.feasibility import check_feasibility  # noqa: E402
+
+# (plant mass, plant k_T) relative to the controller's: ϑ/ϑ_nominal = mass/k_T
+MISMATCHES = [(0.7, 1.0), (0.8, 1.0), (1.2, 1.0), (1.3, 1.0), (1.5, 1.0), (1.0, 0.8)]
+REFERENCE_KINDS = {
+    "hover": dict(center=(0.0, 0.0, 1.0)),
+    "circle": dict(center=(0.0, 0.0, 1.0), size=1.0, period=1.0 / 0.3),
+    "figure8": dict(center=(0.0, 0.0, 1.0), size=1.0, period=10.0),
+}
+START = {  # (offset m, tilt deg): 3.9 m and 20 degrees off, and a large one
+    "near": ((2.0, -3.0, 1.5), 20.0),
+    "far": ((-8.0, 6.0, -4.0), 120.0),
+}
+
+
+def mismatch_id(m):
+    return f"mass{m[0]}" if m[1] == 1.0 else f"kT{m[1]}"
+
+
+def fly(option, kind, mismatch, start, adaptive=True, t_end=40.0, escape=None, **gains):
+    controller = QuadrotorController(VEHICLE, ControllerGains(double_integrator=option, **(LOOSE | gains)))
+    reference_ = make_reference(kind, **REFERENCE_KINDS[kind])
+    offset, tilt = START[start]
+    R0 = rotation_z(0.7) @ rotation_x(math.radians(tilt))
+    run = simulate(controller, reference_, offset, R0, t_end, *mismatch, adaptive=adaptive, samples=1601,
+                   escape=escape)
+    return controller, reference_, run
+
+
+def check_adaptive_run(controller, reference_, run):
+    scale = run.V_a[0]
+    # V_a = V + (k_T/m) ϑ̃²/(2γ_ϑ) never rises (round-off aside) ...
+    assert np.max(np.diff(run.V_a)) <= 1e-12 * scale
+    # ... and falls by ∫W exactly while the projection is inactive, by more while it is active
+    drift = run.V_a - scale + run.integral_W
+    if run.switches:
+        assert np.max(drift) <= 1e-7 * scale
+    else:
+        assert np.max(np.abs(drift)) <= 1e-7 * scale
+    assert np.all(run.W >= 0.0)
+    assert np.all((run.estimate >= 0.5 - 1e-15) & (run.estimate <= 2.0 + 1e-15))
+    assert run.position_error[-1] < 1e-3
+    assert abs(run.estimate[-1] - run.theta) <= 1e-2 * run.theta
+    feasible = check_feasibility(controller.u_norm_bound, reference_, G, VEHICLE.mass, VEHICLE.k_T,
+                                 thrust_ratio_max=controller.thrust_ratio_max)
+    assert np.max(np.abs(run.thrust)) <= feasible.thrust_bound
+    return (f"final error {run.position_error[-1]:.1e} m, estimate {run.ratio[-1]:.6f} for {run.theta:.3f} "
+            f"(relative error {abs(run.estimate[-1] - run.theta) / run.theta:.1e}), V_a largest rise "
+            f"{np.max(np.diff(run.V_a)) / scale:.1e} V_a(0), |V_a - V_a(0) + ∫W| {np.max(np.abs(drift)) / scale:.1e} "
+            f"V_a(0), estimate range {run.ratio.min():.3f}..{run.ratio.max():.3f}, switches {len(run.switches)}")
+
+
+@pytest.mark.parametrize("start", sorted(START))
+@pytest.mark.parametrize("mismatch", MISMATCHES, ids=mismatch_id)
+@pytest.mark.parametrize("option", [1, 2])
+def test_adaptive_hover_on_a_mismatched_plant(option, mismatch, start):
+    """Hover excites the estimate too: gravity alone needs thrust, so ϑ̃ ≠ 0 cannot persist at zero error."""
+    controller, reference_, run = fly(option, "hover", mismatch, start)
+    print(f"option {option} hover {mismatch_id(mismatch)} {start}: {check_adaptive_run(controller, reference_, run)}")
+
+
+TRACKING = [(option, kind, mismatch, start) for option in (1, 2) for kind in ("circle", "figure8")
+            for k, mismatch in enumerate(MISMATCHES) for start in [sorted(START)[(k + option) % 2]]]
+
+
+@pytest.mark.parametrize("option, kind, mismatch, start", [
+    pytest.param(*case, id=f"option{case[0]}-{case[1]}-{mismatch_id(case[2])}-{case[3]}",
+                 marks=() if case[2] == (1.0, 0.8) else pytest.mark.slow)
+    for case in TRACKING])
+def test_adaptive_tracking_on_a_mismatched_plant(option, kind, mismatch, start):
+    controller, reference_, run = fly(option, kind, mismatch, start)
+    report = check_adaptive_run(controller, reference_, run)
+    # the contrast: the nominal thrust on the same plant, from the same start, never gets onto the reference
+    nominal = fly(option, kind, mismatch, start, adaptive=False, escape=4.0)[2]
+    assert nominal.escaped is not None or nominal.position_error[-400:].min() > 0.05
+    contrast = (f"4 m further off after {nominal.escaped:.1f} s" if nominal.escaped is not None else
+                f"error {nominal.position_error[-400:].min():.3f}..{nominal.position_error[-400:].max():.3f} m "
+                "over the last 10 s")
+    print(f"option {option} {kind} {mismatch_id(mismatch)} {start}: {report}; without adaptation {contrast}")
+
+
+@pytest.mark.parametrize("option", [1, 2])
+def test_projection_active_keeps_the_certificate(option):
+    """An interval that the transient estimate runs into: clamped at ϑ_max, V_a falls faster than ∫W."""
+    controller, reference_, run = fly(option, "figure8", (1.5, 1.0), "far", adaptation_gain=0.05,
+                                      thrust_ratio_max=1.55)
+    assert run.switches and run.ratio.max() == pytest.approx(1.55, abs=1e-12)
+    scale = run.V_a[0]
+    assert np.max(np.diff(run.V_a)) <= 1e-12 * scale
+    assert np.max(run.V_a - scale + run.integral_W) <= 1e-7 * scale
+    assert np.min(run.V_a - scale + run.integral_W) < -1e-4 * scale  # the dropped term only helped
+    assert run.position_error[-1] < 1e-3 and abs(run.ratio[-1] - 1.5) < 1.5e-2
+    print(f"option {option}: switches {run.switches}, final error {run.position_error[-1]:.1e}, "
+          f"estimate {run.ratio[-1]:.6f}")
+
+
+def hover_equilibrium_offset(controller, ratio):
+    """Without adaptation, the hover error that balances a thrust ratio ϑ/ϑ̂: u_z(p_z, 0) = (ϑ/ϑ̂ - 1) g.
+
+    None when |u_z(·, 0)| cannot reach that (the bounded law's position authority is too small):
+    then there is no equilibrium and the vehicle drifts away at constant speed.
+    """
+    need = (ratio - 1.0) * G
+    u = lambda p: controller.law.evaluate(p, 0.0).u  # noqa: E731
+    far = 1e6 * (-1.0 if need > 0 else 1.0)
+    if abs(u(far)) <= abs(need):
+        return None
+    lo, hi = 0.0, far
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if abs(u(mid)) < abs(need) else (lo, mid)
+    return abs(0.5 * (lo + hi))
+
+
+@pytest.mark.parametrize("mismatch", MISMATCHES, ids=mismatch_id)
+@pytest.mark.parametrize("option", [1, 2])
+def test_without_adaptation_the_mismatch_leaves_an_offset(option, mismatch):
+    """The contrast: the nominal thrust m a / k_T on the same plants settles off the reference, or, where
+    the bounded law's authority cannot carry the weight error, never settles and drifts away."""
+    controller, reference_, run = fly(option, "hover", mismatch, "near", adaptive=False, t_end=60.0, escape=4.0)
+    adaptive = fly(option, "hover", mismatch, "near", t_end=60.0)[2]
+    ratio = mismatch[0] / mismatch[1]
+    offset = hover_equilibrium_offset(controller, ratio)
+    final = run.position_error[-1]
+    if offset is not None:
+        assert run.escaped is None
+        assert final == pytest.approx(offset, rel=1e-3)
+        assert run.V[-1] > 0.05 * run.V[0]  # V settles at the value of the offset, not at 0
+        outcome = f"settles {final:.4f} m off (predicted equilibrium offset {offset:.4f} m)"
+    else:  # no equilibrium: it leaves for good
+        assert run.escaped is not None or (final > 2.0 and final - run.position_error[-200] > 0.5)
+        outcome = (f"no equilibrium: 4 m further off after {run.escaped:.1f} s" if run.escaped is not None
+                   else f"no equilibrium: {final:.1f} m off at 60 s and drifting")
+    assert adaptive.position_error[-1] < 1e-3
+    print(f"option {option} {mismatch_id(mismatch)}: without adaptation {outcome}; "
+          f"adaptive {adaptive.position_error[-1]:.1e} m, estimate {adaptive.ratio[-1]:.6f} for {ratio:.3f}")

@@ -1,0 +1,127 @@
+"""The controller with the adaptive thrust closed around a plant whose m and k_T differ from the
+controller's, integrated by scipy at tight tolerance (the test's own reference integrator of paper
+eqs. f1-f3, as in continuous_loop.py).
+
+The estimate ϑ̂ is a state of the integration with ϑ̂̇ = Proj(-γ_ϑ a Φ), the continuous law. The
+projection makes the vector field switch, so the integration is hybrid: free while ϑ̂ is inside
+(or the rate points inwards), clamped at a bound while the rate points outwards; the switches are
+located as events and the integration restarts there. With ``adaptive=False`` the controller flies
+its nominal thrust m a / k_T and ϑ̂ stays at the nominal value.
+"""
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from continuous_loop import skew
+
+FREE, LOWER, UPPER = 0, -1, 1
+
+
+class AdaptiveTrajectory:
+    def __init__(self, t, X, commands, theta, gain, kT_over_m, switches):
+        self.t = t
+        self.X = X
+        self.position = X[:3]
+        self.estimate = X[18]
+        self.integral_W = X[19]
+        self.commands = commands
+        self.V = np.array([c.lyapunov for c in commands])
+        self.W = np.array([c.lyapunov_decrease for c in commands])
+        self.thrust = np.array([c.thrust for c in commands])
+        self.ratio = np.array([c.thrust_ratio_estimate for c in commands])
+        self.position_error = np.array([np.linalg.norm(c.position_error) for c in commands])
+        self.theta = theta  # the plant's true m/k_T
+        self.switches = switches  # (time, mode) where the projection switched
+        # V_a = V + (k_T/m) ϑ̃²/(2 γ_ϑ) with the plant's true ϑ (inf when not adaptive: no such function)
+        self.V_a = self.V + (kT_over_m * (theta - self.estimate) ** 2 / (2.0 * gain) if gain else np.inf)
+
+
+def simulate(controller, reference, offset, R0, t_end, plant_mass, plant_k_T, adaptive=True, samples=2001,
+             omega0=(0.0, 0.0, 0.0), rtol=1e-10, atol=1e-10, escape=None):
+    """From p_d(0) + offset, at rest (relative to the reference), attitude R0, ϑ̂(0) = nominal m/k_T.
+
+    With ``escape`` (m), the integration stops once the position error exceeds the initial one by
+    that much (a vehicle drifting away; the trajectory then ends there and ``escaped`` is the time).
+    """
+    vehicle = controller.vehicle
+    J = np.array(vehicle.inertia)  # the plant's inertia is the controller's: only m and k_T differ
+    J_inv = np.linalg.inv(J)
+    e3g = np.array([0.0, 0.0, vehicle.gravity])
+    estimator = controller.new_estimator() if adaptive else None
+    gain = estimator.gain if adaptive else 0.0
+    lower = estimator.lower if adaptive else -np.inf
+    upper = estimator.upper if adaptive else np.inf
+
+    def command(t, x):
+        return controller.compute(x[:3], x[3:6], tuple(x[6:15]), tuple(x[15:18]), reference.sample(t),
+                                  thrust_scale=x[18] if adaptive else None)
+
+    def rate(t, x):
+        c = command(t, x)
+        return c, (-gain * c.a * c.phi if adaptive else 0.0)
+
+    def rhs(t, x, mode):
+        R = x[6:15].reshape(3, 3)
+        w = x[15:18]
+        c, r = rate(t, x)
+        acc = plant_k_T * c.thrust * R[:, 2] / plant_mass - e3g
+        w_dot = J_inv @ (-np.cross(w, J @ w) + np.array(c.torque))
+        return np.concatenate([x[3:6], acc, (R @ skew(w)).ravel(), w_dot, [0.0 if mode else r],
+                               [c.lyapunov_decrease]])
+
+    limit = np.linalg.norm(offset) + (escape or 0.0)
+
+    def escaped(t, x):
+        return np.linalg.norm(x[:3] - reference.sample(t).position) - limit
+
+    escaped.terminal = True
+    escaped.direction = 1.0
+
+    def events(mode):
+        if not adaptive:
+            return [escaped] if escape else None
+        if mode == FREE:
+            hit_upper = lambda t, x: x[18] - upper  # noqa: E731
+            hit_lower = lambda t, x: x[18] - lower  # noqa: E731
+            hit_upper.terminal = hit_lower.terminal = True
+            hit_upper.direction, hit_lower.direction = 1.0, -1.0
+            return [hit_upper, hit_lower]
+        # clamped: leave when the rate turns inwards
+        leave = lambda t, x: rate(t, x)[1]  # noqa: E731
+        leave.terminal = True
+        leave.direction = -1.0 if mode == UPPER else 1.0
+        return [leave]
+
+    start = reference.sample(0.0)
+    x = np.concatenate([np.add(start.position, offset), start.velocity, np.asarray(R0).ravel(), omega0,
+                        [controller.nominal_thrust_scale], [0.0]])
+    t0, mode, pieces, switches, escaped_at = 0.0, FREE, [], [], None
+    while True:
+        sol = solve_ivp(lambda t, x, mode=mode: rhs(t, x, mode), (t0, t_end), x, method="DOP853", rtol=rtol,
+                        atol=atol, dense_output=True, events=events(mode))
+        assert sol.success, sol.message
+        pieces.append((t0, sol.t[-1], sol.sol))
+        if sol.status != 1:
+            break
+        if not adaptive:  # escaped
+            t_end = escaped_at = sol.t[-1]
+            break
+        t0, x = sol.t[-1], sol.y[:, -1].copy()
+        if mode == FREE:
+            mode = UPPER if len(sol.t_events[0]) else LOWER
+            x[18] = upper if mode == UPPER else lower
+        else:
+            mode = FREE
+        switches.append((t0, mode))
+
+    t = np.linspace(0.0, t_end, samples)
+    X = np.empty((20, samples))
+    for a, b, dense in pieces:
+        k = (t >= a) & (t <= b)
+        X[:, k] = dense(t[k])
+    X[18] = np.clip(X[18], lower, upper)
+    theta = plant_mass / plant_k_T
+    run = AdaptiveTrajectory(t, X, [command(tk, X[:, k]) for k, tk in enumerate(t)], theta, gain, 1.0 / theta,
+                             switches)
+    run.escaped = escaped_at
+    return run
