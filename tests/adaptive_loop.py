@@ -125,3 +125,53 @@ def simulate(controller, reference, offset, R0, t_end, plant_mass, plant_k_T, ad
                              switches)
     run.escaped = escaped_at
     return run
+
+
+def simulate_sampled(controller, reference, offset, R0, t_end, plant_mass, plant_k_T, step=0.001, substeps=4,
+                     omega0=(0.0, 0.0, 0.0)):
+    """The loop as the FMU runs it: at t_k = k h the command is computed from the state and ϑ̂(t_k),
+    held over [t_k, t_k + h] (the plant integrated by RK4 with ``substeps`` steps), and ϑ̂ advanced
+    once per step by ThrustEstimator.advance (exact integration of the held rate, then clipping).
+
+    Returns (t, estimates, commands, states) at the sampling instants.
+    """
+    vehicle = controller.vehicle
+    J = np.array(vehicle.inertia)
+    J_inv = np.linalg.inv(J)
+    e3g = np.array([0.0, 0.0, vehicle.gravity])
+    estimator = controller.new_estimator()
+    start = reference.sample(0.0)
+    x = np.concatenate([np.add(start.position, offset), start.velocity, np.asarray(R0).ravel(), omega0])
+
+    def plant(x, thrust, torque):
+        R = x[6:15].reshape(3, 3)
+        w = x[15:18]
+        acc = plant_k_T * thrust * R[:, 2] / plant_mass - e3g
+        w_dot = J_inv @ (-np.cross(w, J @ w) + torque)
+        return np.concatenate([x[3:6], acc, (R @ skew(w)).ravel(), w_dot])
+
+    steps = int(round(t_end / step))
+    times, estimates, commands, states = [], [], [], []
+    dt = step / substeps
+    for k in range(steps + 1):
+        t = k * step
+        c = controller.compute(x[:3], x[3:6], tuple(x[6:15]), tuple(x[15:18]), reference.sample(t),
+                               thrust_scale=estimator.estimate)
+        times.append(t)
+        estimates.append(estimator.estimate)
+        commands.append(c)
+        states.append(x.copy())
+        if k == steps:
+            break
+        estimator.advance(step, c)
+        torque = np.array(c.torque)
+        for _ in range(substeps):
+            k1 = plant(x, c.thrust, torque)
+            k2 = plant(x + 0.5 * dt * k1, c.thrust, torque)
+            k3 = plant(x + 0.5 * dt * k2, c.thrust, torque)
+            k4 = plant(x + dt * k3, c.thrust, torque)
+            x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        # keep R a rotation (RK4 drifts off SO(3) slowly)
+        u, _, vt = np.linalg.svd(x[6:15].reshape(3, 3))
+        x[6:15] = (u @ vt).ravel()
+    return np.array(times), np.array(estimates), commands, np.array(states)

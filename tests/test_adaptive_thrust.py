@@ -116,6 +116,31 @@ def test_V_changes_by_the_thrust_error_term_along_the_true_flow(ctrl, ratio):
     assert checked > 80
 
 
+@pytest.mark.parametrize("ctrl", list(core_controllers()))
+def test_holding_e_omega_instead_of_omega3_gives_the_wrong_phi(ctrl):
+    """The derivative must hold ω3 (a state), not e_ω = n × (ω3 - ωd): ωd depends on v through T*,
+    through Ṫ* (u_p v, u_v v̇ with v̇ = a n - g) and through ∂V1/∂v. With e_ω held, the identity of
+    test_V_changes_by_the_thrust_error_term fails."""
+    rng = np.random.default_rng(21)
+    wrong = 0
+    checked = 0
+    for t, p, v, n, w3 in random_states(rng, 100):
+        g, g_dot, g_ddot = reference(t)
+        out = ctrl.evaluate(tuple(p), tuple(v), tuple(n), tuple(w3), g, g_dot, g_ddot, phi=True)
+        if out.xi > 1.95:
+            continue
+
+        def V_without_e_omega(h):  # V1 + V_θ: V as a function of v when e_ω is held
+            o = ctrl.evaluate(tuple(p), tuple(v + h * n), tuple(n), tuple(w3), g, g_dot, g_ddot)
+            return o.V - 0.5 * ctrl.gamma_omega * o.e_omega_norm ** 2
+
+        phi_e_held, _ = central_difference(V_without_e_omega, 1e-4 * max(1.0, np.abs(v).max()))
+        checked += 1
+        wrong += abs(phi_e_held - out.phi) > 1e-3 * (1.0 + abs(out.phi))
+    assert wrong > 0.5 * checked  # (where e_ω is small or ⊥ n × ∂ωd/∂v · n the two agree)
+    print(f"Φ with e_ω held off by more than 1e-3 at {wrong} of {checked} states")
+
+
 # ---------------------------------------------------------------------------------------------
 # The quadrotor-level command and the estimator
 
@@ -266,7 +291,7 @@ def test_configuration_thrust_bound_and_feasibility_account_for_the_largest_esti
 # ---------------------------------------------------------------------------------------------
 # Closed loops on plants whose m or k_T differ from the controller's
 
-from adaptive_loop import simulate  # noqa: E402
+from adaptive_loop import simulate, simulate_sampled  # noqa: E402
 from fmu_controller.feasibility import check_feasibility  # noqa: E402
 
 # (plant mass, plant k_T) relative to the controller's: ϑ/ϑ_nominal = mass/k_T
@@ -403,3 +428,31 @@ def test_without_adaptation_the_mismatch_leaves_an_offset(option, mismatch):
     assert adaptive.position_error[-1] < 1e-3
     print(f"option {option} {mismatch_id(mismatch)}: without adaptation {outcome}; "
           f"adaptive {adaptive.position_error[-1]:.1e} m, estimate {adaptive.ratio[-1]:.6f} for {ratio:.3f}")
+
+
+@pytest.mark.parametrize("option, kind, mismatch", [
+    (2, "hover", (1.3, 1.0)),
+    pytest.param(1, "figure8", (1.0, 0.8), marks=pytest.mark.slow),
+    pytest.param(1, "circle", (0.7, 1.0), marks=pytest.mark.slow),
+])
+def test_sampled_data_loop_as_the_fmu_runs_it(option, kind, mismatch):
+    """Command from the state and ϑ̂ at t_k, held over the step, ϑ̂ advanced once per step (5 ms)."""
+    controller = QuadrotorController(VEHICLE, ControllerGains(double_integrator=option, **LOOSE))
+    reference_ = make_reference(kind, **REFERENCE_KINDS[kind])
+    offset, tilt = START["near"]
+    R0 = rotation_z(0.7) @ rotation_x(math.radians(tilt))
+    t, estimates, commands, _ = simulate_sampled(controller, reference_, offset, R0, 30.0, *mismatch, step=0.005)
+    theta = mismatch[0] / mismatch[1]
+    V_a = np.array([c.lyapunov for c in commands]) + (theta - estimates) ** 2 / (2.0 * theta * LOOSE["adaptation_gain"])
+    thrust = np.array([c.thrust for c in commands])
+    feasible = check_feasibility(controller.u_norm_bound, reference_, G, VEHICLE.mass, VEHICLE.k_T,
+                                 thrust_ratio_max=controller.thrust_ratio_max)
+    assert np.all((estimates >= 0.5) & (estimates <= 2.0))
+    assert np.max(np.abs(thrust)) <= feasible.thrust_bound
+    # not exact in sampled data, but any rise is far below the decrease
+    assert np.max(np.diff(V_a)) <= 1e-9 * V_a[0]
+    error = np.linalg.norm(commands[-1].position_error)
+    assert error < 1e-3
+    assert abs(estimates[-1] - theta) <= 1e-2 * theta
+    print(f"option {option} {kind} {mismatch_id(mismatch)}, h = 5 ms: final error {error:.1e} m, estimate "
+          f"{estimates[-1]:.6f} for {theta:.3f}, V_a largest rise {np.max(np.diff(V_a)) / V_a[0]:.1e} V_a(0)")
