@@ -6,7 +6,15 @@ import math
 import numpy as np
 import pytest
 
+from adaptive_loop import simulate, simulate_sampled
+from continuous_loop import INERTIA, rotation_x, rotation_z
+from cosim.vehicles import fmu_parameters, load_vehicle
+from fmu_controller.configuration import configure
 from fmu_controller.double_integrator import make_law
+from fmu_controller.errors import InfeasibleReferenceError, ParameterError
+from fmu_controller.feasibility import check_feasibility
+from fmu_controller.quadrotor import ControllerGains, QuadrotorController, ThrustEstimator, VehicleParameters
+from fmu_controller.references import make_reference
 from fmu_controller.saturation import make_saturation
 from fmu_controller.thrust_propelled import ThrustPropelledController
 
@@ -144,15 +152,6 @@ def test_holding_e_omega_instead_of_omega3_gives_the_wrong_phi(ctrl):
 # ---------------------------------------------------------------------------------------------
 # The quadrotor-level command and the estimator
 
-from continuous_loop import INERTIA, rotation_x, rotation_z  # noqa: E402
-from fmu_controller.errors import ParameterError  # noqa: E402
-from fmu_controller.quadrotor import (  # noqa: E402
-    ControllerGains,
-    QuadrotorController,
-    ThrustEstimator,
-    VehicleParameters,
-)
-from fmu_controller.references import make_reference  # noqa: E402
 
 VEHICLE = VehicleParameters(mass=1.0, inertia=INERTIA, k_T=1.0, gravity=G)
 LOOSE = dict(adaptive_thrust=True, adaptation_gain=0.0104, thrust_ratio_min=0.5, thrust_ratio_max=2.0)
@@ -253,9 +252,6 @@ def test_sampled_update_is_the_exact_projected_flow_of_the_held_rate_and_never_m
     (dict(thrust_ratio_max=math.nan), "thrust_ratio_max = nan must be finite"),
 ])
 def test_adaptation_parameters_are_checked(changes, match):
-    from cosim.vehicles import fmu_parameters, load_vehicle
-    from fmu_controller.configuration import configure
-
     flat = fmu_parameters(load_vehicle("quadrotor_1kg"), "controller") | {"adaptive_thrust": True} | changes
     with pytest.raises(ParameterError, match=match) as error:
         configure(flat.__getitem__)
@@ -267,10 +263,6 @@ def test_adaptation_parameters_are_checked(changes, match):
 
 
 def test_configuration_thrust_bound_and_feasibility_account_for_the_largest_estimate():
-    from cosim.vehicles import fmu_parameters, load_vehicle
-    from fmu_controller.configuration import configure
-    from fmu_controller.errors import InfeasibleReferenceError
-
     for vehicle in ("quadrotor_1kg", "crazyflie"):
         flat = fmu_parameters(load_vehicle(vehicle), "controller")
         assert flat["adaptive_thrust"] is False
@@ -291,8 +283,6 @@ def test_configuration_thrust_bound_and_feasibility_account_for_the_largest_esti
 # ---------------------------------------------------------------------------------------------
 # Closed loops on plants whose m or k_T differ from the controller's
 
-from adaptive_loop import simulate, simulate_sampled  # noqa: E402
-from fmu_controller.feasibility import check_feasibility  # noqa: E402
 
 # (plant mass, plant k_T) relative to the controller's: ϑ/ϑ_nominal = mass/k_T
 MISMATCHES = [(0.7, 1.0), (0.8, 1.0), (1.2, 1.0), (1.3, 1.0), (1.5, 1.0), (1.0, 0.8)]

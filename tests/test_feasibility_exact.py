@@ -9,6 +9,10 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
+from continuous_loop import rotation_x, rotation_z, simulate
+from cosim.vehicles import fmu_parameters, load_vehicle
+from fmu_controller.configuration import configure
+from fmu_controller.errors import InfeasibleReferenceError
 from fmu_controller.feasibility import acceleration_extremes, check_feasibility, sampled_acceleration_extremes
 from fmu_controller.references import Circle, FigureEight, Helix, Hover, MinimumSnap, make_reference
 
@@ -167,10 +171,6 @@ def test_building_and_checking_a_5000_segment_reference_is_quick():
 # ---------------------------------------------------------------------------------------------
 # The shipped defaults: both double-integrator options feasible for both vehicles on every scenario
 
-from cosim.vehicles import fmu_parameters, load_vehicle  # noqa: E402
-from fmu_controller.configuration import configure  # noqa: E402
-from fmu_controller.errors import InfeasibleReferenceError  # noqa: E402
-
 VEHICLES = ("quadrotor_1kg", "crazyflie")
 SCENARIOS = {  # the shipped ones: the vehicle files' figure-eight and waypoints, the SSP circle, a 0.3 Hz circle
     "hover": {"trajectory": "hover"},
@@ -193,7 +193,7 @@ def test_both_options_are_feasible_with_the_shipped_defaults(vehicle):
                 flat = shipped(vehicle, scenario, double_integrator=option, adaptive_thrust=adaptive)
                 configured = configure(flat.__getitem__)  # raises when infeasible
                 controller = configured.controller
-                lo, hi = acceleration_extremes(configured.reference, G)
+                lo, _ = acceleration_extremes(configured.reference, G)
                 margin = lo - controller.u_norm_bound
                 assert margin > 1.0, (scenario, option)  # m/s², a margin, not a near miss
                 assert configured.thrust_bound <= flat["thrust_limit"]
@@ -217,8 +217,6 @@ CONVERGENCE = [(vehicle, option, scenario) for vehicle in VEHICLES for option in
                  marks=() if case[2] == "figure8 1 m 10 s" else pytest.mark.slow)
     for case in CONVERGENCE])
 def test_both_options_converge_with_the_shipped_defaults(vehicle, option, scenario):
-    from continuous_loop import rotation_x, rotation_z, simulate
-
     configured = configure(shipped(vehicle, scenario, double_integrator=option).__getitem__)
     R0 = rotation_z(0.7) @ rotation_x(math.radians(120.0))
     run = simulate(configured.controller, configured.reference, (-3.0, 4.0, -2.0), R0, t_end=40.0, samples=801)
