@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple
 
-from .errors import ParameterError, require_finite
+from .errors import ParameterError, require_boolean, require_finite
 from .feasibility import check_feasibility
-from .quadrotor import ControllerGains, QuadrotorController, ThrustEstimator, VehicleParameters, require_boolean
+from .quadrotor import ControllerGains, QuadrotorController, ThrustEstimator, VehicleParameters
 from .references import Reference, make_reference
 
 __all__ = ["Configuration", "configure"]

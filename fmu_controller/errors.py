@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+import numbers
 
 __all__ = [
     "ParameterError",
     "InfeasibleReferenceError",
+    "require_boolean",
     "require_finite",
     "require_positive",
     "require_open_unit_interval",
@@ -52,3 +54,14 @@ def require_open_unit_interval(name: str, value) -> float:
     if not 0.0 < x < 1.0:
         raise ParameterError(f"{name} = {x!r} must lie in (0, 1)", name, value)
     return x
+
+
+def require_boolean(name: str, value) -> bool:
+    """A Boolean parameter: True or False (also numpy's, or the integers 1 and 0 some hosts pass)."""
+    if isinstance(value, bool):
+        return value
+    if getattr(getattr(value, "dtype", None), "kind", None) == "b":
+        return bool(value)
+    if isinstance(value, numbers.Integral) and value in (0, 1):
+        return bool(value)
+    raise ParameterError(f"{name} = {value!r} must be a Boolean (true or false)", name, value)

@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .double_integrator import make_law
-from .errors import ParameterError, require_finite, require_positive
+from .errors import ParameterError, require_boolean, require_finite, require_positive
 from .saturation import make_saturation
 from .thrust_propelled import ThrustPropelledController, Vec3, _cross
 from .yaw import YawTracker
@@ -36,7 +36,6 @@ __all__ = [
     "QuadrotorController",
     "ThrustEstimator",
     "VehicleParameters",
-    "require_boolean",
     "validate_inertia",
     "validate_measurement",
 ]
@@ -97,15 +96,6 @@ def validate_inertia(inertia, name: str = "inertia") -> InertiaCheck:
             f"{100.0 * excess / (moments[0] + moments[1]):.3g} %, which no rigid body does (identified inertias "
             "often do); the controller needs only a symmetric positive definite J and uses this one as given")
     return InertiaCheck(tuple(tuple(float(x) for x in row) for row in J), tuple(warnings))
-
-
-def require_boolean(name: str, value) -> bool:
-    """A Boolean parameter: True/False (or the integers 1/0 some hosts pass)."""
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)) and value in (0, 1):
-        return bool(value)
-    raise ParameterError(f"{name} = {value!r} must be a Boolean (true or false)", name, value)
 
 
 @dataclass(frozen=True)
