@@ -4,7 +4,9 @@ A file has a ``[vehicle]`` table (mass, inertia, k_T, gravity: shared by both
 FMUs), a ``[controller]`` table (gains and reference) and a ``[plant]`` table
 (limits, actuators, initial conditions). Values derived from others are
 computed here, not typed: the controller's ``thrust_limit`` is what the four
-rotors of the ``[plant]`` table give at full speed, 4 k_f w_max² / k_T.
+rotors of the ``[plant]`` table give at full speed, 4 k_f w_max² / k_T, and
+its default ``adaptation_gain`` is (m/k_T)/g², which makes the estimate as fast
+as the position loop (docs/controller.md, section 6).
 
 ``fmu_parameters`` flattens a table into FMU variable names: a vector
 ``x = [a, b, c]`` becomes ``x[1]``, ``x[2]``, ``x[3]``, a matrix ``M``
