@@ -724,8 +724,15 @@ _ROW_SPLIT = re.compile(r"[;\n]")
 _COL_SPLIT = re.compile(r"[\s,]+")
 
 
+MAX_WAYPOINTS = 10_000  # rows: the minimum-snap solve and the exact feasibility check take about a second there
+
+
 def _waypoints_from_rows(rows):
     """rows: list of (row number, row text, list of column values). Checks and splits them."""
+    if len(rows) > MAX_WAYPOINTS:
+        raise ParameterError(
+            f"waypoints: {len(rows)} rows, more than {MAX_WAYPOINTS}", "waypoints", len(rows)
+        )
     if len(rows) < 2:
         raise ParameterError(
             f"waypoints: at least 2 rows 't x y z [yaw]' are needed, got {len(rows)}", "waypoints", len(rows)

@@ -49,8 +49,11 @@ OUTPUTS = list(v._replace(variability="discrete") for v in (
            "Yaw about the thrust axis minus the reference yaw, in (-pi, pi]; 0 while undefined (tilt near 180 deg)")]
     + _vector("position_error", "output", "m", "Position minus reference position")
     + _vector("position_reference", "output", "m", "Reference position")
-    + [Var("thrust_bound", "Real", "output", 0.0, "N",
-           "Largest thrust the law can command, m (sup|g e3 + p''_d| + sup|u|)/k_T (internal reference)")]
+    + [Var("thrust_ratio_estimate", "Real", "output", 1.0, "1",
+           "The thrust estimate theta^ k_T / m used in the thrust (1: the model's m/k_T; adaptive_thrust)"),
+       Var("thrust_bound", "Real", "output", 0.0, "N",
+           "Largest thrust the law can command, r m (sup|g e3 + p''_d| + sup|u|)/k_T (internal reference), "
+           "r = thrust_ratio_max with adaptive_thrust, else 1")]
 ))
 PARAMETERS = (
     [_parameter("mass", "Real", "kg", "Vehicle mass")]
@@ -75,6 +78,16 @@ PARAMETERS = (
        _parameter("thrust_limit", "Real", "N",
                   "Largest thrust T the vehicle can produce; the feasibility check refuses gains and a reference "
                   "whose thrust bound exceeds it (0: no known limit)"),
+       _parameter("adaptive_thrust", "Boolean", None,
+                  "Estimate m/k_T online (thrust theta^ a, theta^' = Proj(-adaptation_gain a Phi)): the vehicle's "
+                  "mass or thrust gain may differ from mass and k_T above"),
+       _parameter("adaptation_gain", "Real", "kg.s4/m2",
+                  "gamma_theta of the estimate (adaptive_thrust); (m/k_T)/g^2 makes it as fast as the position loop"),
+       _parameter("thrust_ratio_min", "Real", "1",
+                  "Lowest estimate, as a multiple of the nominal m/k_T, > 0 (adaptive_thrust)"),
+       _parameter("thrust_ratio_max", "Real", "1",
+                  "Highest estimate, as a multiple of the nominal m/k_T, >= 1 (adaptive_thrust; scales the thrust "
+                  "bound)"),
        _parameter("reference_source", "String", None, "internal (the trajectory below) or external (the inputs)"),
        _parameter("trajectory", "String", None, "hover, circle, figure8, helix or waypoints")]
     + _vector("trajectory_center", "parameter", "m", "Trajectory center (hover point)")
@@ -93,8 +106,10 @@ PARAMETERS = (
 _INPUT_NAMES = [v.name for v in INPUTS + REFERENCE_INPUTS]
 _PARAMETER_NAMES = [v.name for v in PARAMETERS]
 INITIAL_DEPENDENCIES = {
-    **{v.name: _INPUT_NAMES + _PARAMETER_NAMES for v in OUTPUTS if v.name != "thrust_bound"},
+    **{v.name: _INPUT_NAMES + _PARAMETER_NAMES for v in OUTPUTS
+       if v.name not in ("thrust_bound", "thrust_ratio_estimate")},
     "thrust_bound": _PARAMETER_NAMES,
+    "thrust_ratio_estimate": _PARAMETER_NAMES,
 }
 
 
@@ -126,14 +141,21 @@ class QuadrotorController(FmiSlave):
         self._command_slice = slice(command[0], command[0] + len(command))
         self.controller = None
         self.reference = None
+        self.estimator = None  # the estimate of m/k_T with adaptive_thrust (controller state)
         self._zero_attitude_warned = False
+        self._warned: set[str] = set()
 
     # ------------------------------------------------------------------ configuration
     def configure(self):
         values, vr = self.values, self.vr
         configured = configure(lambda name: values[vr[name]])
         self.controller, self.reference = configured.controller, configured.reference
+        self.estimator = configured.estimator
         values[vr["thrust_bound"]] = configured.thrust_bound
+        for message in configured.warnings:  # e.g. an inertia that breaks the triangle inequality
+            if message not in self._warned:
+                self._warned.add(message)
+                self.warn(message)
 
     # ------------------------------------------------------------------ the command
     def _reference_sample(self, t):
@@ -156,22 +178,26 @@ class QuadrotorController(FmiSlave):
                 self._zero_attitude_warned = True
             vehicle = self.controller.vehicle
             out = self._out
-            v[out[0]] = vehicle.mass * vehicle.gravity / vehicle.k_T
+            scale = self.estimator.estimate if self.estimator is not None else vehicle.mass / vehicle.k_T
+            v[out[0]] = scale * vehicle.gravity
             v[out[1]] = v[out[2]] = v[out[3]] = 0.0
-            return
+            return None
         validate_measurement(position, velocity, R, omega)
         reference = self._reference_sample(t)
         if self.reference is None:
             self._check_external(reference)
-        c = self.controller.compute(position, velocity, R, omega, reference)
+        estimator = self.estimator
+        c = self.controller.compute(position, velocity, R, omega, reference,
+                                    estimator.estimate if estimator is not None else None)
         values = (c.thrust, *c.torque, c.lyapunov, c.lyapunov_decrease, c.attitude_error,
                   c.angular_velocity_error, 0.0 if math.isnan(c.yaw_error) else c.yaw_error,
-                  *c.position_error, *c.position_reference)
+                  *c.position_error, *c.position_reference, c.thrust_ratio_estimate)
         if not math.isfinite(sum(values)):
             for i, x in zip(self._out, values):
                 if not math.isfinite(x):
                     raise SlaveError(f"{self.name_of(i)} = {x!r}: the command is not finite")
         v[self._command_slice] = values
+        return c
 
     def _check_external(self, reference):
         for name, vec in zip(("position", "velocity", "acceleration", "jerk", "snap"), reference[:5]):
@@ -191,19 +217,29 @@ class QuadrotorController(FmiSlave):
 
     def step(self, t, h):
         try:
-            self._command(t)
+            command = self._command(t)
         except MeasurementError as error:
             raise SlaveError(str(error)) from None
+        # The estimate moves over [t, t + h] with the rate of the command held there; the output
+        # thrust_ratio_estimate is the one that command used.
+        if command is not None and self.estimator is not None:
+            self.estimator.advance(h, command)
 
     def get_memory(self):
-        return self._zero_attitude_warned
+        return (self._zero_attitude_warned, None if self.estimator is None else self.estimator.estimate)
 
     def set_memory(self, memory):
-        self._zero_attitude_warned = memory
+        warned, estimate = memory
+        if (estimate is None) != (self.estimator is None):
+            raise ValueError("the state's thrust estimate does not match adaptive_thrust")
+        if estimate is not None:
+            self.estimator.restore(estimate)  # refuses one outside this configuration's interval
+        self._zero_attitude_warned = warned
 
     @classmethod
     def check_memory(cls, memory):
-        if not isinstance(memory, bool):
-            raise ValueError(f"{memory!r} is not the controller's memory (a flag)")
+        if not (isinstance(memory, tuple) and len(memory) == 2 and isinstance(memory[0], bool)
+                and (memory[1] is None or (isinstance(memory[1], float) and math.isfinite(memory[1])))):
+            raise ValueError(f"{memory!r} is not the controller's memory (a flag and a thrust estimate)")
         return memory
 

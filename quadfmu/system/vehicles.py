@@ -56,8 +56,10 @@ def load_vehicle(name: str = DEFAULT_VEHICLE) -> dict:
             raise DataError(f"vehicle {name!r}: missing [{table}] table")
     if "thrust_limit" in data["controller"]:
         raise DataError(f"vehicle {name!r}: [controller] thrust_limit is derived from the rotor data; "
-                           "remove it from the file")
+                        "remove it from the file")
     data["controller"]["thrust_limit"] = rotor_thrust_limit(data)
+    vehicle = data["vehicle"]
+    data["controller"].setdefault("adaptation_gain", vehicle["mass"] / vehicle["k_T"] / vehicle["gravity"] ** 2)
     return data
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from adaptive_loop import simulate, simulate_sampled
 from continuous_loop import INERTIA, rotation_x, rotation_z
-from cosim.vehicles import fmu_parameters, load_vehicle
+from quadfmu.system.vehicles import fmu_parameters, load_vehicle
 from fmu_controller.configuration import configure
 from fmu_controller.double_integrator import make_law
 from fmu_controller.errors import InfeasibleReferenceError, ParameterError

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from continuous_loop import rotation_x, rotation_z, simulate, skew
-from cosim.vehicles import fmu_parameters, load_vehicle
+from quadfmu.system.vehicles import fmu_parameters, load_vehicle
 from fmu_controller.configuration import configure
 from fmu_controller.errors import ParameterError
 from fmu_controller.quadrotor import ControllerGains, QuadrotorController, VehicleParameters, validate_inertia

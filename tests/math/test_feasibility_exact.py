@@ -10,7 +10,7 @@ import pytest
 from scipy.optimize import minimize_scalar
 
 from continuous_loop import rotation_x, rotation_z, simulate
-from cosim.vehicles import fmu_parameters, load_vehicle
+from quadfmu.system.vehicles import fmu_parameters, load_vehicle
 from fmu_controller.configuration import configure
 from fmu_controller.errors import InfeasibleReferenceError
 from fmu_controller.feasibility import acceleration_extremes, check_feasibility, sampled_acceleration_extremes
