@@ -245,7 +245,7 @@ def sweep(args) -> int:
 def report(args) -> int:
     from .studies.report import write_report
 
-    print(f"report: {write_report(args.table, args.output, worst=args.worst, ssp=args.ssp)}")
+    print(f"report: {write_report(args.table, args.output, worst=args.worst, ssp=args.ssp, group_by=args.group_by)}")
     return 0
 
 
@@ -316,6 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--worst", type=int, default=4, help="worst runs whose trajectories are simulated again and "
                                                         "plotted (default: 4; 0: none)")
     r.add_argument("--ssp", help="system file for those runs (default: the one the sweep used)")
+    r.add_argument("--group-by", action="append", metavar="COLUMN",
+                   help="a swept column whose values are compared (repeat once for two: a heatmap over both); "
+                        "default: the first swept column with a few values")
     r.set_defaults(run=report)
     b = sub.add_parser("build", help="build both FMUs, the system archive and the container FMU")
     b.add_argument("--out", type=Path, default=LOCAL_DIST, help=f"output folder (default: ./{LOCAL_DIST})")

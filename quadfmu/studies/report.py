@@ -52,11 +52,19 @@ def _group_column(rows, swept) -> str | None:
     return None
 
 
-def _groups(rows, column):
-    if column is None:
+def _levels(rows, column) -> list:
+    return sorted({r[column] for r in rows}, key=lambda v: (str(type(v)), v))
+
+
+def _groups(rows, columns):
+    """(label, runs) for every combination of the values of ``columns`` (none: all runs)."""
+    if not columns:
         return [("all runs", rows)]
-    values = sorted({r[column] for r in rows}, key=lambda v: (str(type(v)), v))
-    return [(f"{column} = {v}", [r for r in rows if r[column] == v]) for v in values]
+    out = [("", rows)]
+    for column in columns:
+        out = [(f"{label}, {column} = {v}".lstrip(", "), [r for r in members if r[column] == v])
+               for label, members in out for v in _levels(members, column)]
+    return [(label, members) for label, members in out if members]
 
 
 def _rank_worst(rows):
@@ -162,7 +170,12 @@ def _plot_against(rows, groups, swept, path: Path, what: str):
                     rate = [ok[[r[name] == v for r in members]].mean() if any(r[name] == v for r in members)
                             else np.nan for v in levels]
                     positions = np.arange(len(levels)) + (k - (len(groups) - 1) / 2) * 0.8 / max(len(groups), 1)
-                    ax.bar(positions, rate, width=0.8 / max(len(groups), 1), label=label, color=f"C{k}")
+                    ax.bar(positions, rate, width=0.8 / max(len(groups), 1), label=label, color=f"C{k}",
+                           edgecolor=f"C{k}", linewidth=1.5)
+                    for x_bar, y_bar in zip(positions, rate):  # a 0 % bar has no height: say so
+                        if np.isfinite(y_bar):
+                            ax.text(x_bar, y_bar + 0.02, f"{100 * y_bar:.0f}%", ha="center", va="bottom",
+                                    fontsize=6, color=f"C{k}")
                     ax.set_xticks(np.arange(len(levels)), [f"{v:.3g}" if isinstance(v, float) else str(v)
                                                            for v in levels], fontsize="x-small")
                 ax.set_ylim(-0.05, 1.05)
@@ -191,6 +204,79 @@ def _plot_against(rows, groups, swept, path: Path, what: str):
     axes.flat[0].legend(fontsize="x-small")
     if what != "success":
         fig.suptitle("final position error (x: failed run)", fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def _plot_heatmap(rows, columns, path: Path):
+    """Success rate and median final error over a 2-D grid of two swept columns."""
+    plt = _fig()
+    a, b = columns
+    xs, ys = _levels(rows, a), _levels(rows, b)
+    rate = np.full((len(ys), len(xs)), np.nan)
+    final = np.full((len(ys), len(xs)), np.nan)
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            members = [r for r in rows if r[a] == x and r[b] == y]
+            if members:
+                rate[i, j] = np.mean([bool(r["success"]) for r in members])
+                errors = _array(members, "final_position_error")
+                final[i, j] = np.nanmedian(errors) if np.any(np.isfinite(errors)) else np.nan
+    fig, axes = plt.subplots(1, 2, figsize=(10, 0.6 * len(ys) + 2.4))
+    for ax, values, label, fmt in ((axes[0], rate, "success rate", "{:.0%}"),
+                                   (axes[1], final, "median final error [m]", "{:.3g}")):
+        image = ax.imshow(values, cmap="RdYlGn" if ax is axes[0] else "viridis_r", aspect="auto",
+                          vmin=0 if ax is axes[0] else None, vmax=1 if ax is axes[0] else None)
+        ax.set_xticks(range(len(xs)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in xs], fontsize="x-small")
+        ax.set_yticks(range(len(ys)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in ys], fontsize="x-small")
+        ax.set_xlabel(a, fontsize="small")
+        ax.set_ylabel(b, fontsize="small")
+        ax.set_title(label, fontsize="small")
+        for i in range(len(ys)):
+            for j in range(len(xs)):
+                if np.isfinite(values[i, j]):
+                    ax.text(j, i, fmt.format(values[i, j]), ha="center", va="center", fontsize=7)
+        fig.colorbar(image, ax=ax, shrink=0.8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def _pairs(rows, column, swept):
+    """Runs of the two values of ``column`` on the same sample and the same other swept values."""
+    first, second = _levels(rows, column)
+    others = [c for c in swept if c != column]
+    key = lambda r: (r["sample"], *(r[c] for c in others))  # noqa: E731
+    by_key = {}
+    for r in rows:
+        by_key.setdefault(key(r), {})[r[column]] = r
+    return first, second, [(v[first], v[second]) for v in by_key.values() if first in v and second in v]
+
+
+def _plot_paired(rows, column, swept, path: Path):
+    """Final error of one value of ``column`` against the other's, run by run on the same samples."""
+    plt = _fig()
+    first, second, pairs = _pairs(rows, column, swept)
+    x = np.array([float(a["final_position_error"]) for a, _ in pairs])
+    y = np.array([float(b["final_position_error"]) for _, b in pairs])
+    x, y = np.maximum(np.nan_to_num(x, nan=1e6), 1e-9), np.maximum(np.nan_to_num(y, nan=1e6), 1e-9)
+    ok = np.array([(bool(a["success"]), bool(b["success"])) for a, b in pairs]).reshape(-1, 2)
+    fig, ax = plt.subplots(figsize=(5.2, 4.6))
+    for (sa, sb), marker, label in (((True, True), "o", "both succeed"), ((True, False), "^", f"only {first}"),
+                                    ((False, True), "v", f"only {second}"), ((False, False), "x", "both fail")):
+        chosen = (ok[:, 0] == sa) & (ok[:, 1] == sb)
+        if np.any(chosen):
+            ax.scatter(x[chosen], y[chosen], marker=marker, s=18, label=f"{label} ({int(chosen.sum())})")
+    lo, hi = min(x.min(), y.min()), max(x.max(), y.max())
+    ax.plot([lo, hi], [lo, hi], "k:", lw=1)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(f"final error [m], {column} = {first}", fontsize="small")
+    ax.set_ylabel(f"final error [m], {column} = {second}", fontsize="small")
+    ax.set_title(f"{len(pairs)} pairs on the same samples (below the line: {second} better)", fontsize="small")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="x-small")
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
@@ -259,8 +345,13 @@ def _fmt(x) -> str:
     return str(x)
 
 
-def write_report(table, output=None, *, worst: int = 4, ssp=None) -> Path:
-    """Write the report; return its path. SpecError (one line) if the table cannot be read."""
+def write_report(table, output=None, *, worst: int = 4, ssp=None, group_by=None) -> Path:
+    """Write the report; return its path. SpecError (one line) if the table cannot be read.
+
+    ``group_by``: one or two swept columns whose value combinations are compared (default: the
+    first swept column with a few values). Two columns also give a heatmap, and a column with two
+    values (e.g. two laws) a paired view of the runs on the same samples.
+    """
     table = Path(table)
     if not table.exists():
         raise SpecError(f"no table at {table}")
@@ -275,13 +366,30 @@ def write_report(table, output=None, *, worst: int = 4, ssp=None) -> Path:
     figures = out.with_name(out.stem + "_files")
     figures.mkdir(parents=True, exist_ok=True)
     swept = _swept(columns)
-    group = _group_column(rows, swept)
-    groups = _groups(rows, group)
+    if group_by:
+        group_by = list(group_by)
+        if len(group_by) > 2:
+            raise SpecError(f"--group-by takes one or two columns, not {len(group_by)}")
+        for name in group_by:
+            if name not in swept:
+                raise SpecError(f"--group-by {name!r}: not a swept column of {table.name} "
+                                f"(swept: {', '.join(swept) or 'none'})")
+    else:
+        default = _group_column(rows, swept)
+        group_by = [default] if default else []
+    groups = _groups(rows, group_by)
 
     images = []
     _plot_errors(rows, groups, figures / "errors.png")
     images.append(("Error distributions", "errors.png"))
-    against = [c for c in swept if c != group]  # the group's own values are the lines of every panel
+    if len(group_by) == 2:
+        _plot_heatmap(rows, group_by, figures / "heatmap.png")
+        images.append((f"Success and final error over {group_by[0]} and {group_by[1]}", "heatmap.png"))
+    paired = next((c for c in group_by if len(_levels(rows, c)) == 2), None)
+    if paired is not None and _pairs(rows, paired, swept)[2]:
+        _plot_paired(rows, paired, swept, figures / "paired.png")
+        images.append((f"The two values of {paired} on the same samples", "paired.png"))
+    against = [c for c in swept if c not in group_by]  # the groups' own values are the lines of every panel
     if against:
         _plot_against(rows, groups, against, figures / "success.png", "success")
         images.append(("Success rate against each swept parameter", "success.png"))
@@ -307,7 +415,7 @@ def write_report(table, output=None, *, worst: int = 4, ssp=None) -> Path:
             reasons[head] = reasons.get(head, 0) + 1
 
     stats_header = ["group", "runs", "success", "RMS error [m]", "max error [m]", "final error [m]",
-                    "settled to tol.", "settling time [s]", "max thrust", "max torque", "V non-increasing"]
+                    "settled to tol.", "settling time [s]", "max thrust", "max torque", "V non-increasing (every step)"]
     stats = []
     for label, members in groups:
         m = len(members)
@@ -323,7 +431,7 @@ def write_report(table, output=None, *, worst: int = 4, ssp=None) -> Path:
     worst_header = ["run"] + swept + ["success", "reason", "final error [m]", "max error [m]"]
     worst_rows = [[str(r["run"])] + [_fmt(r[c]) for c in swept]
                   + [_fmt(bool(r["success"])), _short(str(r["reason"])) or "-", _fmt(r["final_position_error"]),
-                     _fmt(r["max_position_error"])] for r in ranked[:max(worst, 5)]]
+                     _fmt(r["max_position_error"])] for r in ranked[:worst]]  # the runs the plot shows
     title = f"Sweep report: {table.name}"
     quantile_note = "Metric cells: median / 90th percentile / maximum over the runs (finite values)."
     rel = figures.name
@@ -338,7 +446,8 @@ def write_report(table, output=None, *, worst: int = 4, ssp=None) -> Path:
         parts += ["## Metrics", "", quantile_note, "", md_table(stats_header, stats), ""]
         for caption, name in images:
             parts += [f"## {caption}", "", f"![{caption}]({rel}/{name})", ""]
-        parts += ["## Worst runs", "", md_table(worst_header, worst_rows), ""]
+        if worst_rows:
+            parts += [f"## The {len(worst_rows)} worst runs", "", md_table(worst_header, worst_rows), ""]
         out.write_text("\n".join(parts))
     else:
         def html_table(header, body):
@@ -356,6 +465,8 @@ def write_report(table, output=None, *, worst: int = 4, ssp=None) -> Path:
         parts += ["<h2>Metrics</h2>", f"<p>{quantile_note}</p>", html_table(stats_header, stats)]
         for caption, name in images:
             parts += [f"<h2>{html.escape(caption)}</h2>", f"<img src='{rel}/{name}' alt='{html.escape(caption)}'>"]
-        parts += ["<h2>Worst runs</h2>", html_table(worst_header, worst_rows), "</body></html>"]
+        if worst_rows:
+            parts += [f"<h2>The {len(worst_rows)} worst runs</h2>", html_table(worst_header, worst_rows)]
+        parts.append("</body></html>")
         out.write_text("\n".join(parts) + "\n")
     return out

@@ -409,3 +409,27 @@ def test_bad_scheduler_address_is_one_line(system_ssp, tmp_path, capsys):
                      f"tcp://127.0.0.1:{port}", "--timeout", "3", "--no-progress"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "cannot reach the scheduler" in err, err
+
+
+@pytest.mark.slow
+def test_report_groups_by_two_columns_with_a_heatmap_a_paired_view_and_the_worst_runs_it_plots(system_ssp,
+                                                                                                tmp_path):
+    spec = write_spec(tmp_path / "g.toml", system_ssp, runs=2, stop_time=1.0, random=False,
+                      extra='[grid.adaptation.off]\n"controller.adaptive_thrust" = false\n'
+                            '[grid.adaptation.on]\n"controller.adaptive_thrust" = true\n'
+                            '[criteria]\nfinal_position_error = 0.001\n')  # nothing converges in 1 s: 0 % bars
+    table = tmp_path / "g.csv"
+    run_sweep(spec, table, workers=1, progress=False)
+    out = tmp_path / "g.md"
+    assert cli.main(["report", str(table), "--output", str(out), "--worst", "3", "--group-by", "law",
+                     "--group-by", "adaptation"]) == 0
+    text = out.read_text()
+    for group in ("law = option1, adaptation = off", "law = option2, adaptation = on"):
+        assert group in text
+    assert "heatmap.png" in text and "paired.png" in text
+    worst = text.split("## The 3 worst runs")[1]
+    assert worst.count("\n| ") - 2 == 3  # header and rule, then the 3 runs the figure shows
+    with pytest.raises(SpecError, match="not a swept column"):
+        from quadfmu.studies.report import write_report
+
+        write_report(table, tmp_path / "x.md", group_by=["mass"], worst=0)
