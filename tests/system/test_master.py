@@ -199,3 +199,23 @@ def test_cli_bad_inputs_give_one_line_and_exit_2(system_ssp, tmp_path):
     bad_csv.write_text("a,b\n1,2\n")
     run = quadfmu("plot", str(bad_csv), cwd=tmp_path)
     assert run.returncode == 2 and "not a result file" in run.stderr
+
+
+def test_the_result_loader_reads_what_the_master_writes(extracted, tmp_path):
+    from quadfmu import results
+
+    system, fmus = extracted
+    memory = ArrayRecorder()
+    with Master(system, fmus) as master:
+        master.run(system.parameter_sets["quadrotor_1kg"], stop_time=0.2, step=0.001,
+                   recorders=[memory, CsvRecorder(tmp_path / "run.csv")])
+    loaded = results.load(tmp_path / "run.csv", pandas=False)
+    assert loaded.dtype.names == tuple(memory.columns)  # quoted names such as plant.R[1,2] included
+    for name in memory.columns:
+        assert np.array_equal(loaded[name], memory.result()[name]), name
+    try:
+        import pandas  # noqa: F401
+    except ImportError:
+        return
+    frame = results.load(tmp_path / "run.csv")
+    assert list(frame.columns) == memory.columns and frame["plant.R[1,2]"].tolist() == loaded["plant.R[1,2]"].tolist()
