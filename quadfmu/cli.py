@@ -4,6 +4,7 @@
                      [--output-interval S] [--set component.variable=VALUE ...]
                      [--output CSV] [--plot PNG | --no-plot]
     quadfmu plot RESULTS.csv [--output PNG]
+    quadfmu animate RESULTS.csv [--output GIF|MP4] [--speed X] [--fps N]
     quadfmu sweep SPEC.toml [--output TABLE.csv] [--scheduler tcp://HOST:PORT] [--workers N] [--resume]
     quadfmu report TABLE.csv [--output REPORT.html|REPORT.md] [--worst N]
     quadfmu build [--out DIR] [--vehicle NAME] [--for-native-hosts] [--ssp-folder DIR]
@@ -185,6 +186,24 @@ def plot(args) -> int:
     return 0
 
 
+def animate(args) -> int:
+    import time
+
+    from .engine import read_results
+    from .studies.animation import animate_result
+
+    out = Path(args.output) if args.output else Path(args.results).with_suffix(".gif")
+    _check_writable(out, "animation")
+    began = time.perf_counter()
+    made = animate_result(read_results(args.results), out, fps=args.fps, speed=args.speed,
+                          title=Path(args.results).name)
+    for note in made.notes:
+        print(f"note: {note}")
+    print(f"animation: {made.path} ({made.frames} frames at {made.fps} fps, {made.speed:g}x real time, "
+          f"{time.perf_counter() - began:.1f} s)")
+    return 0
+
+
 def sweep(args) -> int:
     from .studies.runner import run_sweep
     from .studies.spec import load_spec
@@ -266,6 +285,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("results", help="a CSV written by 'quadfmu simulate'")
     p.add_argument("--output", help="PNG path (default: next to the CSV)")
     p.set_defaults(run=plot)
+    a = sub.add_parser("animate", help="animate a result CSV: the vehicle in 3D along its path, error and V")
+    a.add_argument("results", help="a CSV written by 'quadfmu simulate' (or the master)")
+    a.add_argument("--output", help="animation.gif, or .mp4 where ffmpeg is installed (default: GIF next to the CSV)")
+    a.add_argument("--speed", type=float, default=1.0, help="seconds of the run per second of animation (default: 1)")
+    a.add_argument("--fps", type=int, default=20, help="frames per second (default: 20; at most 600 frames)")
+    a.set_defaults(run=animate)
     w = sub.add_parser("sweep", help="run a parameter sweep (grids, random draws) on dask.distributed")
     w.add_argument("spec", help="SPEC file (TOML): scenario, fixed values, [grid] and [random] parameters, runs, seed")
     w.add_argument("--output", help="table CSV (default: the SPEC's [sweep] output, else results/SPEC.csv)")
