@@ -11,7 +11,7 @@ from ..fmi.tempdirs import private_folder
 from .parameter_sets import resolve_parameter_sets
 from .ssp import System, read_system, unpack
 
-__all__ = ["SystemFiles", "open_system"]
+__all__ = ["SystemFiles", "open_system", "start_values"]
 
 
 class SystemFiles(NamedTuple):
@@ -26,6 +26,14 @@ class SystemFiles(NamedTuple):
         values.update(overrides or {})
         return values
 
+    def start_values(self, sets=None, overrides=None) -> dict[str, dict]:
+        """component -> {variable: value}: :meth:`parameters` split by component (typed as the .ssv declares)."""
+        out: dict[str, dict] = {name: {} for name in self.system.components}
+        for qualified, value in self.parameters(sets, overrides).items():
+            component, _, variable = qualified.partition(".")
+            out[component][variable] = value
+        return out
+
 
 @contextmanager
 def open_system(path) -> Iterator[SystemFiles]:
@@ -37,3 +45,14 @@ def open_system(path) -> Iterator[SystemFiles]:
         yield SystemFiles(path, system, root, fmus)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def start_values(path, sets=None, overrides=None) -> dict[str, dict]:
+    """component -> {variable: value} of the named parameter sets of the SSP at ``path`` (default: the sets its
+    SSD binds), then ``overrides`` ('component.variable' -> value).
+
+    For a tool that ignores the SSD's ParameterBindings, or reads no SSP at all (fmpy's SSP runner, fmucontainer,
+    pathsim, fmugym): give it these as the FMUs' start values, e.g. ``start_values(ssp, ["crazyflie"])``.
+    """
+    with open_system(path) as files:
+        return files.start_values(sets, overrides)

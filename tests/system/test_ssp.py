@@ -21,7 +21,7 @@ from support import fly, positions
 
 from fmu_controller.configuration import configure
 from quadfmu.build import package_ssp
-from quadfmu.system import scenario_names, ssp, ssp_writer
+from quadfmu.system import scenario_names, scenario_parameters, ssp, ssp_writer, start_values
 from quadfmu.system.names import COMMAND, STATE, XYZ, vector
 from quadfmu.system.ssp import SSD_NAME, SspError, read_system
 from quadfmu.system.vehicles import fmu_parameters, load_vehicle, vehicle_names
@@ -392,6 +392,18 @@ def test_every_vehicle_set_names_only_parameter_connectors():
 
 
 @pytest.mark.slow
+def test_start_values_are_the_parameter_sets_by_component_for_tools_that_ignore_the_bindings(archive):
+    values = start_values(archive, ["crazyflie", "scenario_circle"], {"plant.mass": 0.03})
+    data = load_vehicle("crazyflie")
+    assert values["controller"] == fmu_parameters(data, "controller") | scenario_parameters("circle")
+    assert values["plant"] == fmu_parameters(data, "plant") | {"mass": 0.03}
+    assert values["controller"]["trajectory"] == "circle" and "trajectory" not in values["plant"]
+    assert start_values(archive) == {c: fmu_parameters(load_vehicle("quadrotor_1kg"), c)
+                                     for c in ("controller", "plant")}
+    with pytest.raises(SspError, match="no parameter set 'nope'"):
+        start_values(archive, ["nope"])
+
+
 def test_crazyflie_flies_the_default_figure_eight(fmus):
     data = load_vehicle("crazyflie")
     controller_parameters = fmu_parameters(data, "controller")
