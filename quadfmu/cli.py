@@ -39,16 +39,6 @@ class UsageError(QuadfmuError):
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-def _overrides(items) -> dict:
-    out = {}
-    for item in items or ():
-        name, sep, value = item.partition("=")
-        if not sep or not name.strip():
-            raise UsageError(f"--set {item!r}: expected component.variable=VALUE")
-        out[name.strip()] = value  # converted by each variable's declared type when set
-    return out
-
-
 def _check_writable(path: Path, what: str) -> None:
     """Refuse, before anything runs, an output path whose folder cannot be made or written."""
     if path.is_dir():
@@ -131,8 +121,11 @@ class _TerminateAsInterrupt:
 def simulate(args) -> int:
     from tqdm import tqdm
 
+    from fmu_controller.errors import ParameterError
+
     from .engine import CsvRecorder, Master
     from .studies.certificate import CertificateMonitor, model_departures
+    from .system.overrides import expand_overrides
     from .studies.metrics import MetricsRecorder
     from .system import open_system
 
@@ -147,7 +140,17 @@ def simulate(args) -> int:
         step = args.step if args.step is not None else (step or 0.001)
         if stop is None:
             raise UsageError("no stop time: give --stop-time")
-        parameters = files.parameters(args.parameter_set, _overrides(args.set))
+        overrides = expand_overrides(args.set, files.variables())
+        if args.start_on_reference:
+            from .studies.reference_state import reference_start
+
+            controller = files.component_values("controller", args.parameter_set, overrides)
+            try:
+                start_state = reference_start(controller, start or 0.0)
+            except (ValueError, ParameterError) as error:
+                raise UsageError(f"--start-on-reference: {error}") from None
+            overrides = {f"plant.{k}": repr(v) for k, v in start_state.items()} | overrides
+        parameters = files.parameters(args.parameter_set, overrides)
         with Master(files.system, files.fmus, order=args.order) as master, _Interrupt() as interrupt, \
                 tqdm(total=stop - (start or 0.0), unit="s", unit_scale=True, desc="simulate", dynamic_ncols=True,
                      disable=not sys.stderr.isatty() or args.json,
@@ -268,6 +271,24 @@ def report(args) -> int:
     return 0
 
 
+def check(args) -> int:
+    from .studies.check import check_laws
+    from .system import open_system
+
+    from .system.overrides import expand_overrides
+
+    with open_system(_system_path(args.ssp)) as files:
+        values = files.component_values("controller", args.parameter_set, expand_overrides(args.set, files.variables()))
+    checks = check_laws(values)
+    for law in checks:
+        for line in law.lines():
+            print(line)
+    chosen = int(values.get("double_integrator", 2))
+    verdict = next(c for c in checks if c.option == chosen)
+    print(f"the parameters choose Option {chosen}: {'feasible' if verdict.feasible else 'INFEASIBLE'}")
+    return 0 if verdict.feasible else 1
+
+
 def build(args) -> int:
     from .build import build_all, write_ssp_folder
 
@@ -304,7 +325,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "jacobi: all step, then all exchange (libcosim's ordering, a one-step delay)")
     s.add_argument("--output-interval", type=float, default=0.01, help="recording interval, s (default: 0.01)")
     s.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="override a parameter, e.g. controller.position_gain=1.5 (repeatable)")
+                   help="override a parameter (repeatable): controller.position_gain=1.5, a vector at once "
+                        "plant.drag=0.17,0.17,0.2, a matrix controller.inertia=diag(0.01,0.01,0.02) or 9 values, "
+                        "units on angles and times: plant.euler_start[1]=170deg, 250ms")
+    s.add_argument("--start-on-reference", action="store_true",
+                   help="start the plant on the controller's reference at the start time (position, velocity, "
+                        "attitude, body rate): V(0) = 0; --set still overrides")
     s.add_argument("--output", default="results/simulation.csv", help="result CSV (default: results/simulation.csv)")
     s.add_argument("--plot", default="results/simulation.png", help="plot PNG (default: results/simulation.png)")
     s.add_argument("--no-plot", action="store_true", help="do not draw the plot")
@@ -345,6 +371,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a swept column whose values are compared (repeat once for two: a heatmap over both); "
                         "default: the first swept column with a few values")
     r.set_defaults(run=report)
+    c = sub.add_parser("check", help="is a gain set feasible for its reference? sup|u|, inf|g e3 + p''_d|, the "
+                                    "thrust bound, the torque the reference needs, for both laws, without running",
+                       description="Check the certificate's premise for the controller's parameters (a parameter "
+                                   "set and overrides), for Option 1 and Option 2, and suggest the largest feasible "
+                                   "bounds. Exit 0 if the chosen law is feasible, 1 if not, 2 on bad input.")
+    c.add_argument("--ssp", help=system_help)
+    c.add_argument("--parameter-set", action="append", help="as for simulate")
+    c.add_argument("--set", action="append", metavar="NAME=VALUE", help="as for simulate")
+    c.set_defaults(run=check)
     b = sub.add_parser("build", help="build both FMUs, the system archive and the container FMU")
     b.add_argument("--out", type=Path, default=LOCAL_DIST, help=f"output folder (default: ./{LOCAL_DIST})")
     b.add_argument("--vehicle", default=DEFAULT_VEHICLE,

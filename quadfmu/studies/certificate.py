@@ -92,8 +92,8 @@ class Verdict(NamedTuple):
         return "outside model, V non-increasing" if self.holds else "outside model, V rose"
 
     def ratio(self) -> str:
-        if self.V0 == 0.0:
-            return "V(0) = 0: the run starts on the reference"
+        if self.V0 <= ATOL:  # a ratio of round-off means nothing
+            return f"V(0) = {self.V0:.3g}: the run starts on the reference; V(end) = {self.V_end:.3g}"
         return f"V(end)/V(0) = {self.V_end / self.V0:.3e}"
 
     def lines(self) -> list[str]:

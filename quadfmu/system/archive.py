@@ -7,9 +7,12 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, NamedTuple
 
+from fmpy import read_model_description
+
+from ..fmi import convert_value
 from ..fmi.tempdirs import private_folder
 from .parameter_sets import resolve_parameter_sets
-from .ssp import System, read_system, unpack
+from .ssp import SspError, System, read_system, unpack
 
 __all__ = ["SystemFiles", "open_system", "start_values"]
 
@@ -24,6 +27,28 @@ class SystemFiles(NamedTuple):
         """'component.variable' -> value: the named sets (default: those the SSD binds), then ``overrides``."""
         values = resolve_parameter_sets(sets, self.root, self.system, self.fmus)
         values.update(overrides or {})
+        return values
+
+    def variables(self) -> dict:
+        """component -> {name: fmpy ModelVariable} of the system's FMUs."""
+        return {name: {v.name: v for v in read_model_description(str(path)).modelVariables}
+                for name, path in self.fmus.items()}
+
+    def component_values(self, component: str, sets=None, overrides=None) -> dict:
+        """Bare name -> typed value of every parameter of ``component``: its FMU's start values, then the sets
+        and overrides (ValueTypeError for a value of the wrong type, SspError for an unknown name)."""
+        if component not in self.fmus:
+            raise SspError(f"the system has no component {component!r}")
+        variables = {v.name: v for v in read_model_description(str(self.fmus[component])).modelVariables}
+        values = {name: convert_value(name, v.type, v.start) for name, v in variables.items()
+                  if v.causality == "parameter" and v.start is not None}
+        prefix = component + "."
+        for qualified, value in self.parameters(sets, overrides).items():
+            if qualified.startswith(prefix):
+                name = qualified[len(prefix):]
+                if name not in variables:
+                    raise SspError(f"{qualified!r}: {component} has no variable {name!r}")
+                values[name] = convert_value(qualified, variables[name].type, value)
         return values
 
     def start_values(self, sets=None, overrides=None) -> dict[str, dict]:
