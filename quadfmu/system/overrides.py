@@ -58,15 +58,13 @@ def _with_unit(text: str, var, qualified: str) -> str:
 
 
 def _suggest(name: str, variables, groups) -> str:
-    candidates = list(variables) + [f"{g}[...]" for g in groups]
-    close = difflib.get_close_matches(name, candidates, n=3, cutoff=0.6)
-    bases = difflib.get_close_matches(name, list(groups), n=2, cutoff=0.6)
-    names = []
-    for base in bases:
-        members = groups[base]
-        names.append(f"{base}[1..{len(members)}]" if "," not in members[0] else f"{base}[i,j]")
-    names += [c for c in close if not c.endswith("[...]") and re.sub(r"\[.*", "", c) not in bases]
-    return f" (did you mean {', '.join(dict.fromkeys(names))}?)" if names else ""
+    """The nearest names, best first: single variables as they are, vectors as x[1..3], matrices as M[i,j]."""
+    grouped = {member for members in groups.values() for member in members}
+    shown = {v: v for v in variables if v not in grouped}
+    for base, members in groups.items():
+        shown[base] = f"{base}[i,j]" if "," in members[0] else f"{base}[1..{len(members)}]"
+    close = difflib.get_close_matches(re.sub(r"\[.*", "", name), list(shown), n=3, cutoff=0.6)
+    return f" (did you mean {', '.join(shown[c] for c in close)}?)" if close else ""
 
 
 def expand_overrides(items, variables: dict) -> dict:

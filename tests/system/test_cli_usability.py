@@ -1,0 +1,72 @@
+"""The command line as a control engineer drives it: check, --set with vectors and units, --start-on-reference."""
+
+import json
+import math
+
+import pytest
+
+from quadfmu import cli
+
+pytestmark = pytest.mark.slow
+
+
+def run(capsys, *args) -> tuple[int, str, str]:
+    capsys.readouterr()
+    code = cli.main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_check_prints_both_laws_and_suggests_feasible_bounds(system_ssp, capsys):
+    code, out, _ = run(capsys, "check", "--ssp", str(system_ssp))
+    assert code == 0
+    assert "Option 1: feasible" in out and "Option 2: feasible" in out
+    assert "sup|u| = 6.9282 m/s2, inf|g e3 + p''_d| = 9.81 m/s2" in out  # Option 2: sqrt(3) (1.5 + 2.5)
+    assert "thrust bound 16.774 against the thrust limit 24.01" in out
+    code, out, _ = run(capsys, "check", "--ssp", str(system_ssp), "--set", "controller.velocity_bound=6")
+    assert code == 1 and "Option 2: INFEASIBLE: sup|u| = 12.9904 is not below" in out
+    suggested = float(out.split("Option 2")[1].split("velocity_bound = ")[1].split()[0])
+    # the suggestion is feasible: check it
+    code, out, _ = run(capsys, "check", "--ssp", str(system_ssp), "--set", f"controller.velocity_bound={suggested}",
+                       "--set", f"controller.position_bound={1.5 * suggested / 6}")
+    assert code == 0, out
+
+
+def test_set_takes_vectors_matrices_and_units(system_ssp, tmp_path, capsys):
+    code, out, err = run(capsys, "simulate", "--ssp", str(system_ssp), "--stop-time", "0.2", "--no-plot", "--json",
+                         "--output", str(tmp_path / "r.csv"), "--set", "plant.drag=0.17,0.17,0.2",
+                         "--set", "controller.inertia=diag(0.0082,0.0082,0.0148)",
+                         "--set", "plant.euler_start[1]=90deg", "--set", "plant.max_substep=500ms")
+    assert code == 0, err
+    verdict = json.loads(out)["verdict"]
+    assert verdict["departures"] == ["drag"]  # the controller's inertia is the plant's, the drag is not modelled
+    from quadfmu import results
+
+    run_ = results.load(tmp_path / "r.csv", pandas=False)
+    assert run_["plant.euler[1]"][0] == pytest.approx(math.pi / 2, abs=1e-12)
+
+
+@pytest.mark.parametrize("item, message", [
+    ("plant.dragg=1", "plant has no variable 'dragg' (did you mean drag[1..3]?)"),
+    ("controller.postion_gain=1", "did you mean position_gain"),
+    ("plant.drag=1,2", "drag has 3 entries (drag[1] .. drag[3]), 2 values given"),
+    ("controller.inertia=diag(1,2)", "diag() of inertia takes 3 values"),
+    ("plant.euler_start[1]=170furlongs", "unknown unit 'furlongs'"),
+    ("plant.mass=3deg", "deg does not convert to plant.mass's unit kg"),
+])
+def test_set_mistakes_are_one_line_with_a_suggestion(system_ssp, tmp_path, capsys, item, message):
+    code, _, err = run(capsys, "simulate", "--ssp", str(system_ssp), "--stop-time", "0.2", "--no-plot",
+                       "--output", str(tmp_path / "r.csv"), "--set", item)
+    assert code == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_start_on_the_reference_starts_with_v_zero(system_ssp, tmp_path, capsys):
+    code, out, err = run(capsys, "simulate", "--ssp", str(system_ssp), "--stop-time", "2", "--no-plot", "--json",
+                         "--output", str(tmp_path / "r.csv"), "--start-on-reference")
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["verdict"]["V0"] < 1e-20 and summary["verdict"]["holds"]
+    assert summary["max_position_error"] < 1e-4  # on the figure-eight from its first point, at its speed
+    code, out, _ = run(capsys, "simulate", "--ssp", str(system_ssp), "--stop-time", "0.5", "--no-plot",
+                       "--output", str(tmp_path / "r.csv"), "--start-on-reference")
+    assert "the run starts on the reference" in out and "V(end)/V(0)" not in out
