@@ -289,6 +289,30 @@ def check(args) -> int:
     return 0 if verdict.feasible else 1
 
 
+def native_host(args) -> int:
+    import shlex
+
+    from .build.native_host import NativeHostError, ecos_executable, native_host_environment
+
+    environment = native_host_environment(preload=not args.prepared)
+    if args.exports:
+        for name, value in environment.items():
+            print(f"export {name}={shlex.quote(value)}")
+        return 0
+    print("a native host (a C or C++ FMI importer) runs these FMUs with this Python when it has:")
+    for name, value in environment.items():
+        print(f"  {name}={value}")
+    try:
+        ecos = ecos_executable(_user_cache() / "ecos")
+    except NativeHostError as error:
+        print(f"ecos: not available: {error}")
+    else:
+        print(f"ecos: {ecos}")
+        print(f"  eval \"$(quadfmu native-host --exports)\" && {ecos} simulate --path dist/QuadrotorSystem.ssp "
+              "--stepSize 0.001 --stopTime 20")
+    return 0
+
+
 def build(args) -> int:
     from .build import build_all, write_ssp_folder
 
@@ -380,6 +404,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--parameter-set", action="append", help="as for simulate")
     c.add_argument("--set", action="append", metavar="NAME=VALUE", help="as for simulate")
     c.set_defaults(run=check)
+    n = sub.add_parser("native-host", help="what a native (C/C++) host needs to run the FMUs, and a runnable ecos")
+    n.add_argument("--exports", action="store_true", help="print shell export lines only (for eval)")
+    n.add_argument("--prepared", action="store_true",
+                   help="for FMUs built with --for-native-hosts: no LD_PRELOAD needed")
+    n.set_defaults(run=native_host)
     b = sub.add_parser("build", help="build both FMUs, the system archive and the container FMU")
     b.add_argument("--out", type=Path, default=LOCAL_DIST, help=f"output folder (default: ./{LOCAL_DIST})")
     b.add_argument("--vehicle", default=DEFAULT_VEHICLE,

@@ -78,3 +78,24 @@ def test_native_host_runs_the_whole_life_and_exits_0(host, fmu_dir, tmp_path, wh
         z, vz = values  # no thrust: free fall for 1 s
         assert z == pytest.approx(-0.5 * G * (STEPS * 1e-3) ** 2, rel=1e-9)
         assert vz == pytest.approx(-G * STEPS * 1e-3, rel=1e-9)
+
+
+def test_the_cli_exports_are_what_a_native_host_needs(host, fmu_dir, tmp_path):
+    """`eval "$(quadfmu native-host --exports)"` is the documented recipe: a shell that evaluates it runs the host."""
+    import sys
+
+    exports = subprocess.run([sys.executable, "-m", "quadfmu", "native-host", "--exports"],
+                             capture_output=True, text=True, timeout=120)
+    assert exports.returncode == 0, exports.stderr
+    assert exports.stdout.startswith("export ") and "LD_PRELOAD=" in exports.stdout
+    fmu = fmu_dir / "QuadrotorPlant.fmu"
+    folder = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(folder)
+    outputs = _references(fmu, ["position[3]"])
+    env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH")}
+    script = f'{exports.stdout}\n"{host}" "{folder}" {STEPS} - {outputs}\n'
+    run = subprocess.run(["bash", "-c", script], env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, (run.stdout[-2000:], run.stderr[-2000:])
+    z = float(next(line for line in run.stdout.splitlines() if line.startswith("outputs")).split()[1])
+    assert z == pytest.approx(-0.5 * G * (STEPS * 1e-3) ** 2, rel=1e-9)
