@@ -5,7 +5,8 @@
 that carries both FMUs, connects them as the SSD does (the plant's
 ``position``, ``velocity``, ``R`` and ``omega`` to the controller's inputs of
 the same names, the controller's ``thrust`` and ``torque`` to the plant) and
-exposes a few outputs and parameters of its own. Any FMI 2.0 importer then
+exposes every output of both and every parameter (the vehicle data, which
+both declare, set both at once). Any FMI 2.0 importer then
 runs the whole system, e.g.::
 
     fmpy simulate QuadrotorClosedLoop.fmu --output-interval 0.001 --output-file out.csv
@@ -111,28 +112,39 @@ from fmpy.model_description import Category, CoSimulation, DefaultExperiment, Mo
 
 from ..fmi import convert_value
 from ..system.experiment import DEFAULT_EXPERIMENT
-from ..system.names import COMMAND, STATE, matrix as _matrix, vector as _vector
+from ..system.names import COMMAND, STATE
 from ..files import atomic_output
 
-__all__ = ["CONTAINER_NAME", "EXPOSED_OUTPUTS", "EXPOSED_PARAMETERS", "build_closed_loop_fmu"]
+__all__ = ["CONTAINER_NAME", "NOT_EXPOSED", "build_closed_loop_fmu", "exposed_variables"]
 
 CONTAINER_NAME = "QuadrotorClosedLoop"
 CONTROLLER, PLANT = "controller", "plant"  # the nested instances, stepped in this order
 
-# container output name -> (component, its output of the same name)
-EXPOSED_OUTPUTS: dict[str, str] = {
-    **{name: PLANT for name in _vector("position") + _vector("velocity") + _vector("euler")},
-    **{name: CONTROLLER for name in ["thrust"] + _vector("torque") + ["lyapunov", "lyapunov_decrease"]
-       + _vector("position_error") + _vector("position_reference")},
-}
-# container parameter name -> the components that receive it (vehicle data goes to both)
-EXPOSED_PARAMETERS: dict[str, tuple[str, ...]] = {
-    **{name: (CONTROLLER, PLANT) for name in ["mass"] + _matrix("inertia") + ["k_T", "gravity"]},
-    **{name: (CONTROLLER,) for name in ["trajectory", "trajectory_size", "trajectory_period"]
-       + _vector("trajectory_center")},
-    **{name: (PLANT,) for name in _vector("position_start") + _vector("velocity_start") + _vector("euler_start")
-       + _vector("omega_start")},
-}
+# Not exposed: the container connects no reference inputs, so an external reference would be all zeros.
+NOT_EXPOSED = frozenset({"reference_source"})
+
+
+def exposed_variables(descriptions: Mapping) -> tuple[dict[str, str], dict[str, tuple[str, ...]]]:
+    """The container's outputs and parameters, each under its nested name: every output of both FMUs,
+    and every parameter (those both FMUs declare, the vehicle data, go to both).
+
+    ``descriptions`` maps "controller" and "plant" to their model descriptions. Returns
+    (output name -> component, parameter name -> the components that receive it).
+    """
+    outputs: dict[str, str] = {}
+    parameters: dict[str, tuple[str, ...]] = {}
+    for component in (CONTROLLER, PLANT):
+        for variable in descriptions[component].modelVariables:
+            if variable.name in NOT_EXPOSED:
+                continue
+            if variable.causality == "output":
+                if variable.name in outputs:
+                    raise ValueError(f"both FMUs have an output {variable.name!r}: the container cannot expose both")
+                outputs[variable.name] = component
+            elif variable.causality == "parameter":
+                parameters[variable.name] = parameters.get(variable.name, ()) + (component,)
+    return outputs, parameters
+
 
 # fmpy's FMI 2 type names -> the container runtime's (see the module docstring)
 _RUNTIME_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
@@ -147,9 +159,10 @@ def build_closed_loop_fmu(controller_fmu, plant_fmu, out_path, parameters: Mappi
     ``QuadrotorClosedLoop.fmu`` into; an existing file is replaced.
 
     ``parameters`` sets start values: keys are container parameters (the
-    names of ``EXPOSED_PARAMETERS``, e.g. ``"mass"``, ``"trajectory"``,
-    ``"position_start[1]"``), or ``"controller.NAME"`` / ``"plant.NAME"`` to
-    expose and set any other parameter of one FMU under that name. The other
+    nested FMUs' parameter names, see :func:`exposed_variables`, e.g.
+    ``"mass"``, ``"trajectory"``, ``"position_start[1]"``), or
+    ``"controller.NAME"`` / ``"plant.NAME"`` to set a parameter of one FMU
+    alone under that name (e.g. a plant mass other than the controller's). The other
     parameters keep the start values of the FMUs (the vehicle file they were
     built from). Every container parameter can still be changed by the
     importer before initialization (``fmpy simulate --start-values``).
@@ -181,8 +194,9 @@ def build_closed_loop_fmu(controller_fmu, plant_fmu, out_path, parameters: Mappi
             raise KeyError(f"{paths[component].name} has no variable {name!r}") from None
 
     # container variable name -> the nested variables it maps to
-    outputs = {name: [(component, nested(component, name))] for name, component in EXPOSED_OUTPUTS.items()}
-    exposed = {name: [(c, nested(c, name)) for c in targets] for name, targets in EXPOSED_PARAMETERS.items()}
+    exposed_outputs, exposed_parameters = exposed_variables(descriptions)
+    outputs = {name: [(component, nested(component, name))] for name, component in exposed_outputs.items()}
+    exposed = {name: [(c, nested(c, name)) for c in targets] for name, targets in exposed_parameters.items()}
     overrides = dict(parameters or {})
     for key in overrides:
         if key in exposed:
@@ -194,6 +208,13 @@ def build_closed_loop_fmu(controller_fmu, plant_fmu, out_path, parameters: Mappi
         variable = nested(component, name)
         if variable.causality != "parameter":
             raise KeyError(f"{key!r}: {name} is a {variable.causality} of the {component}, not a parameter")
+        # the shared parameter of that name then sets the other FMU alone
+        shared = [(c, v) for c, v in exposed.get(name, []) if c != component]
+        if name in exposed:
+            if shared:
+                exposed[name] = shared
+            else:
+                del exposed[name]
         exposed[key] = [(component, variable)]
 
     used_units: list[str] = []

@@ -9,7 +9,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from quadfmu.build.container import CONTAINER_NAME, EXPOSED_OUTPUTS, EXPOSED_PARAMETERS, build_closed_loop_fmu
+from fmpy import read_model_description
+
+from quadfmu.results import load
+from quadfmu.build.container import CONTAINER_NAME, NOT_EXPOSED, build_closed_loop_fmu, exposed_variables
 from support import fly, positions, vehicle_parameters
 
 pytestmark = pytest.mark.slow
@@ -32,15 +35,21 @@ def fmpy_cli(*args, cwd):
 
 
 def read_csv(path):
-    data = np.genfromtxt(path, delimiter=",", names=True, deletechars="", dtype=float)
+    data = load(path)  # quoted names such as "R[1,1]" included
     return data["time"], np.column_stack([data[name] for name in POSITION]), data
+
+
+def container_parameters(controller_fmu, plant_fmu):
+    return exposed_variables({"controller": read_model_description(str(controller_fmu)),
+                              "plant": read_model_description(str(plant_fmu))})[1]
 
 
 def master_loop(controller_fmu, plant_fmu, n_steps, order, overrides=None):
     """(time, plant positions, thrust) of the master on the container's parameters (plus ``overrides``)."""
     parameters = vehicle_parameters()
+    targets = container_parameters(controller_fmu, plant_fmu)
     for name, value in (PARAMETERS | (overrides or {})).items():
-        for component in EXPOSED_PARAMETERS[name]:
+        for component in targets[name]:
             parameters[f"{component}.{name}"] = value
     columns = fly(controller_fmu, plant_fmu, parameters, n_steps, h=H, order=order,
                   record=["controller.thrust"] + [f"plant.{n}" for n in POSITION])
@@ -57,7 +66,7 @@ def jacobi_positions(controller_fmu, plant_fmu):
     return master_loop(controller_fmu, plant_fmu, N_STEPS, "jacobi")[1]
 
 
-def test_container_interface(closed_loop_fmu):
+def test_container_interface(closed_loop_fmu, controller_fmu, plant_fmu):
     import fmpy
 
     assert closed_loop_fmu.name == f"{CONTAINER_NAME}.fmu"
@@ -75,7 +84,12 @@ def test_container_interface(closed_loop_fmu):
         assert variables[name].causality == "output", name
     for name in ["mass", "trajectory"] + [f"position_start[{k}]" for k in XYZ]:
         assert variables[name].causality == "parameter", name
-    assert set(EXPOSED_OUTPUTS) <= set(variables)
+    # every output and every parameter of both FMUs (but the external reference switch), under its own name
+    for fmu, component in ((controller_fmu, "controller"), (plant_fmu, "plant")):
+        for v in read_model_description(str(fmu)).modelVariables:
+            if v.causality in ("output", "parameter") and v.name not in NOT_EXPOSED:
+                assert variables[v.name].causality == v.causality and variables[v.name].type == v.type, v.name
+    assert "reference_source" not in variables
     assert variables["trajectory"].type == "String" and variables["trajectory"].start == "figure8"
     assert float(variables["position_start[1]"].start) == 3.0
     assert variables["position[1]"].unit == "m" and variables["thrust"].unit == "N"
@@ -168,3 +182,35 @@ def test_parameter_names_are_checked(controller_fmu, plant_fmu, tmp_path):
     variables = {v.name: v for v in fmpy.read_model_description(str(path)).modelVariables}
     assert variables["controller.k_theta"].causality == "parameter"
     assert float(variables["controller.k_theta"].start) == 5.0
+
+
+def test_gains_law_and_actuators_are_container_parameters(closed_loop_fmu, controller_fmu, plant_fmu, tmp_path):
+    """Option 1 with tanh and lower bounds, on the rotor plant with drag: set through the container's own
+    parameters, the run equals the Jacobi master given the same values."""
+    values = {"double_integrator": 1, "saturation": "tanh", "position_bound": 1.2, "velocity_bound": 2.0,
+              "actuator_model": "rotors", "drag[1]": 0.17, "drag[2]": 0.17, "drag[3]": 0.17}
+    out = tmp_path / "out.csv"
+    flat = [str(x) for item in values.items() for x in item]
+    result = fmpy_cli("simulate", closed_loop_fmu, "--stop-time", 2.0, "--output-interval", H,
+                      "--start-values", *flat, "--output-file", out, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    _, positions, data = read_csv(out)
+    _, expected, thrust = master_loop(controller_fmu, plant_fmu, 2000, "jacobi", values)
+    assert np.max(np.abs(positions - expected)) < 1e-9
+    assert np.max(np.abs(data["thrust"] - thrust)) < 1e-9
+    assert np.max(data["rotor_speed[1]"]) > 0  # the rotors turn: the plant's rotor model is on
+    _, default_positions, _ = master_loop(controller_fmu, plant_fmu, 2000, "jacobi")
+    assert np.max(np.abs(positions - default_positions)) > 1e-3  # and the values changed the flight
+
+
+def test_a_component_qualified_parameter_sets_that_fmu_alone(controller_fmu, plant_fmu, tmp_path):
+    """plant.mass = 1.2 with the controller's mass left alone: the mass parameter then sets the controller only."""
+    path = build_closed_loop_fmu(controller_fmu, plant_fmu, tmp_path / "heavy.fmu", {"plant.mass": 1.2})
+    configuration = json.loads(zipfile.ZipFile(path).read("resources/container.json"))
+    variables = {v.name: v for v in read_model_description(str(path)).modelVariables}
+    components = [c["name"] for c in configuration["components"]]
+    mass = configuration["variables"][variables["mass"].valueReference - 1]
+    plant_mass = configuration["variables"][variables["plant.mass"].valueReference - 1]
+    assert [components[c] for c, _ in mass["mappings"]] == ["controller"]
+    assert [components[c] for c, _ in plant_mass["mappings"]] == ["plant"]
+    assert float(variables["plant.mass"].start) == 1.2
