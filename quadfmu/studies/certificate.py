@@ -5,13 +5,19 @@ paper's model: the ideal plant (thrust and torque applied as commanded, no
 drag, no limits, no disturbance) with the controller's own m, J, k_T and g,
 under the continuous law. A run is *inside the certified model* when its
 plant is that model; the controller is then sampled at the communication
-step, whose effect on V is of the order of round-off at 1 ms. Outside it
-(rotors, drag, limits, a plant that differs from the controller's model,
-wind, adaptive thrust), V is a diagnostic: a rise there says where the
-departure shows, not that the law is wrong.
+step and its command held over the step. Outside it (rotors, drag, limits,
+a plant that differs from the controller's model, wind, adaptive thrust), V
+is a diagnostic: a rise there says where the departure shows, not that the
+law is wrong.
 
-A step k -> k + 1 counts as a rise when V_(k+1) - V_k > ATOL + RTOL max(V_k, V_(k+1)):
-round-off in V is relative to its size, and near V = 0 absolute.
+A step k -> k + 1 counts as a rise when V_(k+1) - V_k > ATOL + RTOL max(V_k, V_(k+1))
+(round-off in V is relative to its size, and near V = 0 absolute) and
+V_(k+1) > V_FLOOR. The floor is the sampled law's, not round-off: the held
+command departs from the continuous law by O(h) over a step, and along a
+moving reference that keeps V from reaching 0. Started on the Crazyflie
+waypoint mission's reference (V(0) = 0) at 1 ms, V climbs to 6.9e-9 (a
+position error of 3e-5 m) and stays there; on the figure-eight it never
+rises at all. Rises below the floor are counted apart and reported.
 """
 
 from __future__ import annotations
@@ -19,10 +25,11 @@ from __future__ import annotations
 import math
 from typing import Mapping, NamedTuple
 
-__all__ = ["ATOL", "RTOL", "CertificateMonitor", "Verdict", "model_departures"]
+__all__ = ["ATOL", "RTOL", "V_FLOOR", "CertificateMonitor", "Verdict", "model_departures"]
 
 ATOL = 1e-12  # V is dimensionless; below this, a change is round-off whatever V's size
 RTOL = 1e-9  # relative round-off of V evaluated at the sampled state
+V_FLOOR = 1e-8  # below it, the zero-order hold's O(h) departure decides V (about 1e-4 m of position error)
 _RELATIVE_MATCH = 1e-9  # the plant's m, J, k_T, g equal the controller's to this
 
 
@@ -75,6 +82,8 @@ class Verdict(NamedTuple):
     V0: float
     V_end: float
     departures: tuple  # how the run leaves the certified model (empty: inside it)
+    floor_rises: int = 0  # rises beyond the tolerance while V stayed at or below V_FLOOR (not counted above)
+    floor_V: float = 0.0  # the largest V after such a rise
 
     @property
     def inside(self) -> bool:
@@ -100,6 +109,10 @@ class Verdict(NamedTuple):
         tolerance = f"tolerance {ATOL:g} + {RTOL:g} V"
         if self.holds:
             what = f"V non-increasing at every one of {self.steps} steps ({tolerance})"
+            if self.floor_rises:
+                what = (f"V non-increasing at every one of {self.steps} steps ({tolerance}) where V > {V_FLOOR:g}; "
+                        f"below that floor of the sampled law it rose at {self.floor_rises}, to at most "
+                        f"{self.floor_V:.3g}")
         else:
             what = (f"V rose at {self.rises} of {self.steps} steps ({tolerance}); the largest rise is "
                     f"{self.largest_rise:.3e} at t = {self.largest_rise_time:g} s")
@@ -126,6 +139,7 @@ class CertificateMonitor:
         self._V = self._t = None
         self.V0 = self.V_end = math.nan
         self.largest_rise, self.largest_rise_time = -math.inf, math.nan
+        self.floor_rises, self.floor_V = 0, 0.0
 
     def append(self, row):
         V = row[self._k]
@@ -140,7 +154,11 @@ class CertificateMonitor:
             if rise > self.largest_rise:
                 self.largest_rise, self.largest_rise_time = rise, row[0]
             if rise > ATOL + RTOL * max(V, previous) or not math.isfinite(rise):
-                self.rises += 1
+                if V <= V_FLOOR:
+                    self.floor_rises += 1
+                    self.floor_V = max(self.floor_V, V)
+                else:
+                    self.rises += 1
         self._V = self.V_end = V
         self._t = row[0]
 
@@ -149,4 +167,4 @@ class CertificateMonitor:
 
     def verdict(self) -> Verdict:
         return Verdict(self.steps, self.rises, self.largest_rise, self.largest_rise_time, self.V0, self.V_end,
-                       self.departures)
+                       self.departures, self.floor_rises, self.floor_V)

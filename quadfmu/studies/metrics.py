@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..system.names import XYZ
-from .certificate import CertificateMonitor, Verdict
+from .certificate import V_FLOOR, CertificateMonitor, Verdict
 from .spec import METRICS
 
 __all__ = ["MetricsRecorder", "Summary", "outcome_row", "run_metrics", "summarize"]
@@ -87,7 +87,8 @@ class Summary:
         out["verdict"] = {"label": verdict.label, "holds": verdict.holds, "inside_certified_model": verdict.inside,
                           "departures": list(verdict.departures), "steps": verdict.steps, "rises": verdict.rises,
                           "largest_rise": verdict.largest_rise, "largest_rise_time": verdict.largest_rise_time,
-                          "V0": verdict.V0, "V_end": verdict.V_end}
+                          "V0": verdict.V0, "V_end": verdict.V_end, "floor": V_FLOOR,
+                          "rises_below_floor": verdict.floor_rises, "largest_V_below_floor": verdict.floor_V}
         out["needs_reversible_thrust"] = self.needs_reversible_thrust
         return out
 

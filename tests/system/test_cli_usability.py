@@ -70,3 +70,15 @@ def test_start_on_the_reference_starts_with_v_zero(system_ssp, tmp_path, capsys)
     code, out, _ = run(capsys, "simulate", "--ssp", str(system_ssp), "--stop-time", "0.5", "--no-plot",
                        "--output", str(tmp_path / "r.csv"), "--start-on-reference")
     assert "the run starts on the reference" in out and "V(end)/V(0)" not in out
+
+
+def test_a_mission_started_on_its_reference_holds_to_the_sampled_laws_floor(system_ssp, tmp_path, capsys):
+    """Along a moving reference the held command keeps V from 0: it climbs to ~1e-9 and the verdict says so."""
+    code, out, err = run(capsys, "simulate", "--ssp", str(system_ssp), "--stop-time", "6", "--no-plot", "--json",
+                         "--output", str(tmp_path / "r.csv"), "--start-on-reference", "--parameter-set", "crazyflie",
+                         "--set", "controller.trajectory=waypoints",
+                         "--set", "controller.waypoints=0 0 0 1 0; 3 1 0 1.5 0; 6 1 1 1.5 1.5708")
+    assert code == 0, err
+    verdict = json.loads(out)["verdict"]
+    assert verdict["holds"] and verdict["rises"] == 0
+    assert verdict["rises_below_floor"] > 100 and 1e-12 < verdict["largest_V_below_floor"] < verdict["floor"]
