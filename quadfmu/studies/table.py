@@ -2,25 +2,46 @@
 
 Table
 -----
-One CSV row per run, in the order the runs finish: ``run``, ``sample``,
-``point``, one column per grid axis (a parameter axis holds the parameter's
-value, an axis of named cases the case's name) and per random parameter
-(its value in the run, after ``relative_to`` and ``unit``), then ``success``,
-``reason`` (empty on success; otherwise ``initialization failed: ...``,
-``step failed: ...`` with the FMU's message, ``diverged: ...`` or
-``not converged: ...``), the metrics over the recorded samples
-(``rms_position_error``, ``max_position_error``, ``final_position_error``
-in m; ``settling_time``, s from the start after which the error stays
-within ``settle_tolerance``, NaN if it ends outside; ``max_thrust``;
-``thrust_bound``, the controller's design bound; ``max_torque``, the
-largest |torque[k]| over k and t; ``lyapunov_monotone``, V never increased
-beyond 1e-9 of its largest value; ``lyapunov_ratio``, V(end)/V(0);
-``simulated_time``), and ``wall_time``, the seconds the worker spent on the
-run (reset, parameters, initialization, steps). These are the numbers
-:func:`quadfmu.studies.metrics.summarize` gives for the same run under
-``quadfmu simulate``. ``TABLE.spec.json`` next to the table records the
-SPEC, for ``--resume`` (which refuses a table made by another SPEC) and for
-the report.
+One CSV row per run, in the order the runs finish. Columns, in this order:
+
+* ``run`` (``sample * points + point``), ``sample``, ``point`` (the grid
+  point, first axis slowest): :data:`.spec.ID_COLUMNS`;
+* one column per grid axis, in the SPEC's order (a parameter axis holds the
+  parameter's value, an axis of named cases the case's name), then one per
+  ``[random]`` name (the value drawn for the run); values after
+  ``relative_to`` and ``unit``;
+* :data:`.spec.METRICS`: ``success``; ``reason`` (empty on success; otherwise
+  ``initialization failed: ...``, ``step failed: ...`` with the FMU's message,
+  ``diverged: ...``, ``not converged: ...``, ``worker failed: ...`` or
+  ``ExceptionType: message``); over the recorded rows, with |e| the norm of
+  ``controller.position_error``: ``rms_position_error``,
+  ``max_position_error``, ``final_position_error`` (m), ``settling_time``
+  (s from the start to the first row of the last stretch of rows within
+  ``settle_tolerance``, a stretch that reaches the end; 0 if no row is
+  outside, NaN if the last one is), ``steady_rms_position_error`` and
+  ``steady_max_position_error`` (m, over that stretch; NaN if never settled),
+  ``final_yaw_error`` (rad, |yaw_error| at the last row), ``min_thrust``,
+  ``max_thrust`` (the thrust command), ``thrust_bound`` (the controller's
+  design bound at the last row; 0 when unknown), ``max_torque`` (N.m, the
+  largest |torque[k]| over k and t); over every communication step:
+  ``time_at_limits`` (s, the steps after which ``plant.actuators_at_limit`` >
+  0), ``certificate`` (``holds``, ``VIOLATED``, ``outside model, V
+  non-increasing``, ``outside model, V rose``, or ``-`` without metrics),
+  ``lyapunov_rises`` (steps at which V rose by more than
+  :data:`.certificate.ATOL` + :data:`.certificate.RTOL` max(V_k, V_(k+1)), or
+  by a non-finite change, to above :data:`.certificate.V_FLOOR`),
+  ``lyapunov_largest_rise`` (the largest V_(k+1) - V_k), ``lyapunov_ratio``
+  (V(end)/V(0), NaN if V(0) = 0);
+  ``simulated_time`` (s, first to last recorded row); ``wall_time``, the
+  seconds the worker spent on the run (reset, parameters, initialization,
+  steps);
+* ``spec`` (:data:`.spec.DIGEST_COLUMN`): the digest of the SPEC that made
+  the row (:attr:`.spec.Spec.digest`).
+
+The metrics are those :mod:`quadfmu.studies.metrics` gives for the same run
+under ``quadfmu simulate``; a run with fewer than two recorded rows has NaN
+metrics. ``TABLE.spec.json`` next to the table records the SPEC, for
+``--resume`` (which refuses a table made by another SPEC) and for the report.
 """
 
 from __future__ import annotations
