@@ -8,6 +8,8 @@ number of workers, and raising ``runs`` keeps the earlier runs' values.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -193,13 +195,24 @@ def prepare(spec: Spec, ssp: Path) -> Prepared:
                              f"{str(error).split(': ', 2)[-1]}")
             if prepared._default(ref) is None and ref not in spec.fixed and ref not in spec.random:
                 _fail(where, f"[{table}] {name!r}: relative_to {ref!r} has no value")
+        if component == WIND and value.distribution == "normal":
+            _fail(where, f"[{table}] {name!r}: a normal draw can be negative; give wind uniform, loguniform or "
+                         f"choice values")
+        if component == WIND and value.distribution in ("uniform", "loguniform"):
+            low = value.arguments[0] if value.arguments else None
+            if not (_number(low) and (low > 0 if variable == "gust_time_constant" else low >= 0)):
+                _fail(where, f"[{table}] {name!r}: the lower bound {low!r} must be "
+                             f"{'positive' if variable == 'gust_time_constant' else '>= 0'}")
         samples = value.values if value.values is not None else (value.arguments if value.distribution == "choice"
                                                                  else [])
         for x in samples:
             if value.relative_to and not _number(x):
                 _fail(where, f"[{table}] {name!r}: a relative deviation must be a number, not {x!r}")
-            if component == WIND and not (_number(x) and x >= 0):
-                _fail(where, f"[{table}] {name!r} = {x!r} must be a number >= 0")
+            if component == WIND and not (_number(x) and math.isfinite(x) and x >= 0):
+                _fail(where, f"[{table}] {name!r} = {x!r} must be a finite number >= 0")
+            if variable == "gust_time_constant" and component == WIND and not x > 0:
+                _fail(where, f"[{table}] {name!r} = {x!r} must be positive (s): a correlation time of 0 is "
+                             f"white noise, which has no held value")
             try:
                 convert_value(name, kind, value.convert(x))
             except ValueTypeError as error:

@@ -21,6 +21,10 @@ WIND_DEFAULTS = {"gust_std[1]": 0.0, "gust_std[2]": 0.0, "gust_std[3]": 0.0, "gu
 
 def gust_forces(std, time_constant: float, step: float, n: int, seed) -> np.ndarray:
     """(n, 3) gust forces at the communication points: exact samples of a Gauss-Markov process per axis."""
+    if not (math.isfinite(time_constant) and time_constant > 0):
+        raise ValueError(f"wind.gust_time_constant = {time_constant!r} s must be a positive number")
+    if not all(math.isfinite(float(s)) and float(s) >= 0 for s in std):
+        raise ValueError(f"wind.gust_std = {list(std)!r} N must be finite numbers >= 0")
     out = np.zeros((n, 3))
     rng = np.random.default_rng(seed)
     a = math.exp(-step / time_constant)

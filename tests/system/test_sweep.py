@@ -89,6 +89,10 @@ def same_row(a: dict, b: dict) -> bool:
      '"controller.mass" = { uniform = [-0.1, 0.1], relative_to = "plant" }\n', "goes round in a circle"),
     ('[set]\n"controller.trajectory" = 3.0\n', "String variable"),
     ('[random]\n"wind.gust_speed" = { uniform = [0, 1] }\n', "wind has no parameter 'gust_speed'"),
+    ('[set]\n"wind.gust_time_constant" = 0.0\n', "must be positive (s)"),
+    ('[grid]\n"wind.gust_std[1]" = [0.1, -0.1]\n', "must be a finite number >= 0"),
+    ('[random]\n"wind.gust_std[2]" = { normal = [0.2, 0.1] }\n', "a normal draw can be negative"),
+    ('[random]\n"wind.gust_time_constant" = { uniform = [0.0, 2.0] }\n', "the lower bound 0.0 must be positive"),
     ('[sweep]\nruns = 0\n', "runs = 0 must be a whole number >= 1"),
     ('[sweep\n', "not valid TOML"),
 ])
