@@ -1,0 +1,91 @@
+"""The README's "Eight tasks": every command block run as a user runs it, in a folder of its own.
+
+Each block runs in bash with this environment's `quadfmu`, `fmpy` and `python`
+first on PATH, in a folder holding the session's FMUs in `dist/` and copies of
+the examples it uses; install lines (`python -m pip install ...`) are left out,
+since the environment running the tests has the extras. Each task checks what
+the README says it shows, so a change that makes the text wrong fails here.
+"""
+
+import csv
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+REPO = Path(__file__).resolve().parents[2]
+SECTION = "## Eight tasks, step by step"
+
+
+def blocks() -> dict[int, str]:
+    """Task number -> the text of its bash block(s)."""
+    text = (REPO / "README.md").read_text()
+    section = text.split(SECTION, 1)[1].split("\n## ", 1)[0]
+    out = {}
+    for number, body in re.findall(r"\n\*\*(\d+)\. .*?\n(.*?)(?=\n\*\*\d+\. |\Z)", section, re.S):
+        out[int(number)] = "\n".join(re.findall(r"```bash\n(.*?)```", body, re.S))
+    return out
+
+
+def test_the_section_has_eight_tasks_each_with_commands():
+    tasks = blocks()
+    assert sorted(tasks) == list(range(1, 9))
+    assert all(tasks[k].strip() for k in tasks)
+
+
+# task -> (strings the output must hold, files the commands must leave)
+EXPECTED = {
+    1: (["certificate holds: V non-increasing at every one of 20000 steps", "settles within 0.05 m at t = 5.04 s",
+         "thrust: min 9.706, max 10.64, design bound 16.77", "Option 1: feasible", "Option 2: feasible"],
+        ["results/simulation.csv", "results/simulation.png"]),
+    2: (["certificate holds", "below that floor of the sampled law", "max 6.325e-05 m",
+         "largest after settling 0.0113 deg"], ["results/mission.csv", "results/mission.png"]),
+    3: (["Option 1: INFEASIBLE: sup|u| = 10.7518 is not below", "velocity_bound = 3.467", "exit code 1",
+         "the parameters choose Option 1: feasible", "certificate holds"],
+        ["results/option1.csv", "results/option1.png"]),
+    4: (["NEEDS REVERSIBLE THRUST", "thrust: min -9.661", "settles within 0.05 m at t = 15.9 s",
+         "certificate holds"], ["results/recovery.csv", "results/recovery.png"]),
+    5: (["outside the certified model (rotor-level actuators (speed limits, motor lag); drag)",
+         "V rose at 5385 of 20000 steps", "settles within 0.05 m at t = 17.1 s", "after it: RMS 3.721e-02 m"],
+        ["results/rotors.csv", "results/rotors.png"]),
+    6: (["30 runs (9 failed)"], ["examples/tutorial/sweep.csv", "examples/tutorial/report.html"]),
+    7: (["largest position difference from quadfmu simulate: "], []),
+    8: (["plot: results/container.png"], ["container.csv", "results/container.png"]),
+}
+
+
+@pytest.mark.parametrize("task", sorted(EXPECTED))
+def test_task(task, fmu_dir, tmp_path):
+    script = "\n".join(line for line in blocks()[task].splitlines() if not line.startswith("python -m pip install"))
+    if "examples/libcosim" in script:
+        pytest.importorskip("libcosimpy")
+    shutil.copytree(fmu_dir, tmp_path / "dist")
+    for name in ("tutorial", "embedded_controller", "libcosim"):
+        shutil.copytree(REPO / "examples" / name, tmp_path / "examples" / name,
+                        ignore=shutil.ignore_patterns("sweep.csv*", "report*"))
+    env = dict(os.environ, PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]),
+               MPLBACKEND="Agg")
+    run = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env, capture_output=True,
+                         text=True, timeout=900)
+    assert run.returncode == 0, (run.stdout[-3000:], run.stderr[-3000:])
+    strings, files = EXPECTED[task]
+    for s in strings:
+        assert s in run.stdout, (s, run.stdout[-4000:])
+    for name in files:
+        assert (tmp_path / name).stat().st_size > 0, name
+    if task == 6:  # without adaptation 6 of 15 end within 0.5 m, with it all 15
+        rows = list(csv.DictReader((tmp_path / "examples/tutorial/sweep.csv").open()))
+        success = {case: sum(r["success"] == "True" for r in rows if r["adaptation"] == case) for case in ("off", "on")}
+        assert success == {"off": 6, "on": 15}
+    if task == 7:
+        difference = float(re.search(r"quadfmu simulate: (\S+) m", run.stdout).group(1))
+        assert difference < 1e-9
+    if task == 8:
+        difference = float(re.search(r"--order jacobi: (\S+) m", run.stdout).group(1))
+        assert difference < 1e-12
