@@ -101,6 +101,11 @@ class Reference:
         """
         raise NotImplementedError
 
+    def velocity_norm_max(self) -> float:
+        """sup over all t of |ṗ_d(t)|, exactly: the reference speed the drag-compensated law's region must
+        contain (docs/controller.md, section 8). The base class raises NotImplementedError."""
+        raise NotImplementedError
+
 
 class _YawRamp:
     """ψ(t) = yaw + yaw_rate·t for the analytic references."""
@@ -132,6 +137,9 @@ class Hover(_YawRamp, Reference):
 
     def acceleration_norm_extremes(self, gravity):
         return (gravity, gravity)
+
+    def velocity_norm_max(self):
+        return 0.0
 
 
 class Circle(_YawRamp, Reference):
@@ -186,6 +194,9 @@ class Circle(_YawRamp, Reference):
         value = math.hypot(gravity, self.radius * self.omega * self.omega)
         return (value, value)
 
+    def velocity_norm_max(self):
+        return self.radius * self.omega
+
 
 class Helix(Circle):
     """A ``Circle`` climbing at a constant vertical speed: z(t) = center[2] + climb_rate·t.
@@ -229,6 +240,9 @@ class Helix(Circle):
             self.yaw_rate,
             0.0,
         )
+
+    def velocity_norm_max(self):
+        return math.hypot(self.radius * self.omega, self.climb_rate)
 
 
 class FigureEight(_YawRamp, Reference):
@@ -287,6 +301,10 @@ class FigureEight(_YawRamp, Reference):
         # p̈_d = -a ω² (sin θ, 2 sin 2θ, 0), θ = ωt, is horizontal with |p̈_d|² = a²ω⁴ (x + 16 x (1 - x)),
         # x = sin²θ ∈ [0, 1]: 0 at θ = 0, largest (17/8)² a²ω⁴ at x = 17/32.
         return (gravity, math.hypot(gravity, 17.0 / 8.0 * self.size * self.omega * self.omega))
+
+    def velocity_norm_max(self):
+        # ṗ_d = a ω (cos θ, cos 2θ, 0): |ṗ_d|² = a²ω² (cos²θ + cos²2θ), largest 2 a²ω² at θ = 0.
+        return math.sqrt(2.0) * self.size * self.omega
 
 
 # ---------------------------------------------------------------------------------------------
@@ -586,6 +604,10 @@ class MinimumSnap(Reference):
         lo, hi = _piecewise_acceleration_extremes(self._segments, gravity)
         return (min(lo, gravity), max(hi, gravity))
 
+    def velocity_norm_max(self):
+        """Exact sup of |ṗ_d|, by the same root finding on the velocity polynomials (at rest outside the span)."""
+        return _piecewise_norm_extremes(self._segments, 1, 0.0)[1]
+
 
 def _polynomial_roots(coefficients):
     """Complex roots of each row of ``coefficients`` (descending powers), as a list of 1-D arrays.
@@ -620,13 +642,18 @@ def _polynomial_roots(coefficients):
 
 def _piecewise_acceleration_extremes(segments, gravity):
     """(inf, sup) of |g e3 + p̈| over the segments of a piecewise polynomial (see MinimumSnap._build)."""
+    return _piecewise_norm_extremes(segments, 2, gravity)
+
+
+def _piecewise_norm_extremes(segments, order, offset):
+    """(inf, sup) of |offset e3 + p⁽ᵒʳᵈᵉʳ⁾| over the segments of a piecewise polynomial (MinimumSnap._build)."""
     import numpy as np
 
-    # Acceleration coefficients in the local time s ∈ [0, 1], real-time units, ascending powers: (K, 3, 8).
-    acc = np.array([[channel[2][::-1] for channel in channels[:3]] for _, _, channels in segments])
-    acc[:, 2, 0] += gravity  # g e3 + p̈
+    # Coefficients of the derivative in the local time s ∈ [0, 1], real-time units, ascending powers.
+    acc = np.array([[channel[order][::-1] for channel in channels[:3]] for _, _, channels in segments])
+    acc[:, 2, 0] += offset  # e.g. g e3 + p̈
     k_seg, _, width = acc.shape
-    # f = |g e3 + p̈|² (degree 14) and f' (degree 13), ascending.
+    # f = |offset e3 + p⁽ᵒʳᵈᵉʳ⁾|² and its derivative f' (degrees 14 and 13 for the acceleration), ascending.
     f = np.zeros((k_seg, 2 * width - 1))
     for j in range(width):
         f[:, j:j + width] += np.einsum("ka,kab->kb", acc[:, :, j], acc)

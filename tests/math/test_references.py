@@ -542,3 +542,23 @@ def test_parse_waypoints_error_quotes_the_row():
         parse_waypoints("0 0 0 1; 1 0 zero 1")
     with pytest.raises(ParameterError, match="must be a string"):
         parse_waypoints(None)
+
+
+@pytest.mark.parametrize("name", sorted(REFERENCES))
+def test_velocity_norm_max_is_exact(name):
+    # sup |ṗ_d| (the speed the drag-compensated law's region must contain) against dense sampling.
+    ref = REFERENCES[name]
+    t0, t1 = ref.time_span()
+    sampled = max(math.sqrt(sum(x * x for x in ref.sample(t).velocity)) for t in np.linspace(t0 - 1, t1 + 1, 20001))
+    exact = ref.velocity_norm_max()
+    assert sampled <= exact * (1 + 1e-12)
+    assert exact == pytest.approx(sampled, rel=1e-6, abs=1e-12)
+
+
+def test_velocity_norm_max_of_many_segments():
+    ref = _minsnap(17, 200, dt_low=0.3, dt_high=0.6)
+    sampled = max(math.sqrt(sum(x * x for x in ref.sample(t).velocity))
+                  for t in np.linspace(*ref.time_span(), 200001))
+    exact = ref.velocity_norm_max()
+    assert sampled <= exact * (1 + 1e-12)
+    assert exact == pytest.approx(sampled, rel=1e-5)
