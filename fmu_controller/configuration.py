@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple
 
+from .drag import DragRegion
 from .errors import ParameterError, require_boolean, require_finite
 from .feasibility import check_feasibility
 from .quadrotor import ControllerGains, QuadrotorController, ThrustEstimator, VehicleParameters
@@ -30,13 +31,15 @@ class Configuration(NamedTuple):
     # A fresh estimate ϑ̂ = m/k_T when adaptive_thrust is on (the host's state from then on), else None.
     estimator: ThrustEstimator | None = None
     warnings: tuple[str, ...] = ()  # for the host's log, once per configuration
+    # With drag compensation and an internal reference: the speeds where the certificate holds (section 8).
+    drag_region: DragRegion | None = None
 
 
 def configure(get: Callable[[str], object]) -> Configuration:
     """Validate every parameter and build the controller; ParameterError names the offending one."""
     vehicle = VehicleParameters(
         mass=get("mass"), inertia=[[get(f"inertia[{i},{j}]") for j in XYZ] for i in XYZ],
-        k_T=get("k_T"), gravity=get("gravity"))
+        k_T=get("k_T"), gravity=get("gravity"), drag=tuple(get(f"drag[{k}]") for k in XYZ))
     stretch = get("stretch")
     gains = ControllerGains(
         double_integrator=get("double_integrator"), saturation=get("saturation"),
@@ -60,10 +63,13 @@ def configure(get: Callable[[str], object]) -> Configuration:
     if limit < 0.0:
         raise ParameterError(f"thrust_limit = {limit!r} must be positive, or 0 for no known limit", "thrust_limit",
                              limit)
+    drag = (controller.drag, vehicle.drag[2] / vehicle.mass) if controller.drag else None
     feasible = check_feasibility(controller.u_norm_bound, reference, vehicle.gravity, vehicle.mass, vehicle.k_T,
                                  thrust_limit=limit if limit > 0.0 else None,
-                                 thrust_ratio_max=controller.thrust_ratio_max)
-    return Configuration(controller, reference, feasible.thrust_bound, estimator, warnings)
+                                 thrust_ratio_max=controller.thrust_ratio_max, drag=drag, law=controller.law)
+    if feasible.drag is not None:
+        controller.speed_limit = feasible.drag.speed_limit
+    return Configuration(controller, reference, feasible.thrust_bound, estimator, warnings, feasible.drag)
 
 
 def _adaptation(get) -> dict:

@@ -10,6 +10,11 @@ inf and sup of |g e3 + p̈_d| are exact for the shipped references (closed
 forms; polynomial roots on each minimum-snap segment, see
 ``Reference.acceleration_norm_extremes``); a reference without that method is
 sampled densely instead.
+
+With a known linear drag (docs/controller.md, section 8) T* = g e3 + p̈_d + δ v_Q + u
+depends on the vehicle's speed: it stays away from zero, and the thrust
+m (nᵀ(g e3 + p̈_d + u) + δ3 nᵀv_Q)/k_T below its bound, on speeds |v_Q| below a
+limit v_c, and the reference's own speed must be below it.
 """
 
 from __future__ import annotations
@@ -17,9 +22,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from .drag import DragRegion, invariant_level
 from .errors import InfeasibleReferenceError, require_positive
 
-__all__ = ["Feasibility", "acceleration_extremes", "check_feasibility", "sampled_acceleration_extremes"]
+__all__ = ["Feasibility", "acceleration_extremes", "check_feasibility", "sampled_acceleration_extremes",
+           "velocity_norm_max"]
 
 # Samples per span for references without exact extremes: enough for one that varies on the
 # scale of its span, not for one of many short segments (their dips fall between the samples).
@@ -32,6 +39,7 @@ class Feasibility(NamedTuple):
     max_gravity_norm: float  # sup_t |g e3 + p̈_d(t)|, m/s²
     thrust_bound: float  # sup T, thrust units
     margin: float  # min_gravity_norm - u_norm_bound, m/s² (> 0 when feasible)
+    drag: DragRegion | None = None  # with drag compensation: the speeds where the certificate holds
 
 
 def _golden_section(f, a: float, b: float) -> float:
@@ -92,13 +100,32 @@ def sampled_acceleration_extremes(reference, gravity: float) -> tuple[float, flo
     return lo, hi
 
 
+def velocity_norm_max(reference) -> float:
+    """sup over all t of |ṗ_d(t)|: exact when the reference provides it, else sampled over its span."""
+    exact = getattr(reference, "velocity_norm_max", None)
+    if exact is not None:
+        try:
+            return exact()
+        except NotImplementedError:
+            pass
+    t0, t1 = reference.time_span()
+    step = (t1 - t0) / (_SAMPLES - 1)
+    return max(math.sqrt(sum(x * x for x in reference.sample(t0 + step * k).velocity)) for k in range(_SAMPLES))
+
+
 def check_feasibility(u_norm_bound: float, reference, gravity: float, mass: float, k_T: float,
-                      thrust_limit: float | None = None, thrust_ratio_max: float = 1.0) -> Feasibility:
+                      thrust_limit: float | None = None, thrust_ratio_max: float = 1.0,
+                      drag: tuple[float, float] | None = None, law=None) -> Feasibility:
     """Refuse a reference that lets T* vanish; return the numbers otherwise.
 
     With ``thrust_limit`` (the vehicle's largest thrust, in thrust units), also
     refuse a combination whose thrust bound exceeds it. ``thrust_ratio_max`` is
     ϑ_max k_T / m for the adaptive thrust T = ϑ̂ a (1: the nominal T = m a / k_T).
+
+    ``drag`` = (δ, δ3) = (d1, d3)/m, 1/s, for the drag-compensated law (δ > 0): the region
+    of speeds where the certificate holds is computed, the reference's speed must lie in it,
+    and the thrust bound is the one over that region. ``law`` (the double-integrator law)
+    gives the region's invariant level V̄.
     """
     require_positive("gravity", gravity)
     require_positive("thrust_ratio_max", thrust_ratio_max)
@@ -109,6 +136,8 @@ def check_feasibility(u_norm_bound: float, reference, gravity: float, mass: floa
             f"infeasible: sup|u| = {u_norm_bound:.6g} m/s² is not below inf|g e3 + p̈_d| = {lo:.6g} m/s² "
             f"for the {reference.kind} reference: lower the position/velocity bounds or slow the reference",
             "reference", (u_norm_bound, lo))
+    if drag is not None:
+        return _with_drag(u_norm_bound, reference, lo, hi, mass, k_T, thrust_limit, drag, law)
     if thrust_limit is not None and thrust_bound > thrust_limit:
         if thrust_ratio_max == 1.0:
             formula = "m (sup|g e3 + p̈_d| + sup|u|)/k_T with"
@@ -120,3 +149,38 @@ def check_feasibility(u_norm_bound: float, reference, gravity: float, mass: floa
             f"{u_norm_bound:.6g} m/s²), above the vehicle's thrust limit {thrust_limit:.6g}",
             "thrust_limit", thrust_limit)
     return Feasibility(u_norm_bound, lo, hi, thrust_bound, lo - u_norm_bound)
+
+
+def _with_drag(u_norm_bound, reference, lo, hi, mass, k_T, thrust_limit, drag, law) -> Feasibility:
+    """The drag-compensated law's region |v_Q| < v_c, checked to contain the reference, and its thrust bound.
+
+    |T*| ≥ |g e3 + p̈_d| - δ |v_Q| - sup|u| > 0 for |v_Q| < v_f = (inf|g e3 + p̈_d| - sup|u|)/δ, and
+    k_T T/m = nᵀ(g e3 + p̈_d + u) + δ3 nᵀv_Q ≤ sup|g e3 + p̈_d| + sup|u| + δ3 |v_Q|, which reaches
+    the thrust limit at v_T. v_c = min(v_f, v_T).
+    """
+    delta, delta3 = drag
+    require_positive("drag", delta)
+    v_f = (lo - u_norm_bound) / delta
+    nominal = mass * (hi + u_norm_bound) / k_T
+    if thrust_limit is not None and nominal > thrust_limit:
+        raise InfeasibleReferenceError(
+            f"infeasible: the controller may command thrust up to {nominal:.6g} (m (sup|g e3 + p̈_d| + "
+            f"sup|u|)/k_T with sup|g e3 + p̈_d| = {hi:.6g} m/s², sup|u| = {u_norm_bound:.6g} m/s²) before any "
+            f"drag compensation, above the vehicle's thrust limit {thrust_limit:.6g}", "thrust_limit", thrust_limit)
+    if thrust_limit is not None and delta3 > 0.0:
+        v_T = (thrust_limit * k_T / mass - hi - u_norm_bound) / delta3
+    else:
+        v_T = math.inf
+    v_c = min(v_f, v_T)
+    speed = velocity_norm_max(reference)
+    if not speed < v_c:
+        which = (f"|T*| > 0 needs |v_Q| < (inf|g e3 + p̈_d| - sup|u|)/δ = ({lo:.6g} - {u_norm_bound:.6g})/"
+                 f"{delta:.6g} = {v_f:.6g} m/s" if v_f <= v_T else
+                 f"the thrust limit {thrust_limit:.6g} is reached at |v_Q| = {v_T:.6g} m/s")
+        raise InfeasibleReferenceError(
+            f"infeasible with drag compensation: the {reference.kind} reference's speed sup|ṗ_d| = {speed:.6g} m/s "
+            f"is not below the speed up to which the certificate holds ({which}): lower the position/velocity "
+            "bounds or slow the reference", "drag", (speed, v_c))
+    thrust_bound = mass * (hi + u_norm_bound + delta3 * v_c) / k_T
+    level = invariant_level(law, v_c, speed) if law is not None else 0.0
+    return Feasibility(u_norm_bound, lo, hi, thrust_bound, lo - u_norm_bound, DragRegion(v_c, v_f, v_T, speed, level))

@@ -4,7 +4,8 @@ From the measured position, velocity, rotation R (body to world) and body
 angular velocity ω, and a reference sample, it computes the thrust T and the
 body torque τ:
 
-    T = m a / k_T     (or T = ϑ̂ a with an estimate ϑ̂ of ϑ = m/k_T, section 6)
+    T = m a / k_T     (or T = ϑ̂ a with an estimate ϑ̂ of ϑ = m/k_T, section 6;
+                       with a known linear drag, + (d3 - d1) nᵀv_Q / k_T, section 8)
     τ = ω × Jω + J e3 τ3 + J (e3 × (Rᵀ α - ω ω_z))
 
 so that the error state obeys the thrust-propelled equations for any α and
@@ -23,6 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .double_integrator import make_law
+from .drag import validate_drag
 from .errors import ParameterError, require_boolean, require_finite, require_positive
 from .saturation import make_saturation
 from .thrust_propelled import ThrustPropelledController, Vec3, _cross
@@ -100,12 +102,17 @@ def validate_inertia(inertia, name: str = "inertia") -> InertiaCheck:
 
 @dataclass(frozen=True)
 class VehicleParameters:
-    """What the controller knows of the vehicle: mass (kg), inertia J (kg m², body frame), k_T, g (m/s²)."""
+    """What the controller knows of the vehicle: mass (kg), inertia J (kg m², body frame), k_T, g (m/s²).
+
+    ``drag``: linear drag coefficients along the body axes (N s/m), the plant's force
+    -R diag(drag) Rᵀ v_Q; (0, 0, 0) means none is known. drag[1] = drag[2] (section 8).
+    """
 
     mass: float
     inertia: tuple
     k_T: float = 1.0
     gravity: float = 9.81
+    drag: tuple = (0.0, 0.0, 0.0)
     # Messages for the host's log (e.g. an inertia that breaks the triangle inequality); set on construction.
     warnings: tuple[str, ...] = field(default=(), init=False)
 
@@ -116,6 +123,7 @@ class VehicleParameters:
         object.__setattr__(self, "warnings", inertia.warnings)
         object.__setattr__(self, "k_T", require_positive("k_T", self.k_T))
         object.__setattr__(self, "gravity", require_positive("gravity", self.gravity))
+        object.__setattr__(self, "drag", validate_drag(self.drag))
 
 
 @dataclass(frozen=True)
@@ -182,6 +190,8 @@ class QuadrotorCommand(NamedTuple):
     tau3: float  # yaw acceleration command, rad/s²
     thrust_ratio_estimate: float = 1.0  # ϑ̂ k_T / m, the thrust scale used relative to the nominal m/k_T
     phi: float = math.nan  # Φ = ∂V/∂v · n (section 6), computed when a thrust scale is given
+    # With drag compensation, whether |v_Q| is below the speed up to which the certificate holds (section 8).
+    certified: bool = True
 
 
 class ThrustEstimator:
@@ -263,6 +273,17 @@ class QuadrotorController:
             self._adaptation = _adaptation_parameters(gains)
         else:
             self._adaptation = None
+        d1, _, d3 = vehicle.drag
+        # δ = d1/m moves into g̃ = g e3 + p̈_d + δ v_Q; (d3 - d1)/k_T nᵀv_Q is added to the thrust (section 8).
+        self.drag = d1 / vehicle.mass
+        self._axial_drag = (d3 - d1) / vehicle.k_T
+        if self.drag and self.adaptive:
+            raise ParameterError(
+                f"drag[1] = {d1!r} N s/m with adaptive_thrust: the drag compensation divides the drag by the "
+                "mass, which the adaptive thrust does not know; the two are not certified together",
+                "adaptive_thrust", True)
+        # The certified region |v_Q| < speed_limit (set by the configuration from the reference, section 8).
+        self.speed_limit = math.inf
 
     @property
     def u_norm_bound(self) -> float:
@@ -312,7 +333,20 @@ class QuadrotorController:
         nRw = n[0] * Rw0 + n[1] * Rw1 + n[2] * Rw2
         w3 = (Rw0 - nRw * n[0], Rw1 - nRw * n[1], Rw2 - nRw * n[2])
 
-        out = self.core.evaluate(p, v, n, w3, g, reference.jerk, reference.snap, thrust_scale is not None)
+        drag = self.drag
+        if drag:
+            if thrust_scale is not None:
+                raise ValueError("a thrust scale with drag compensation: the two are not certified together")
+            vq = (velocity[0], velocity[1], velocity[2])
+            out = self.core.evaluate(p, v, n, w3, g, reference.jerk, reference.snap, False, drag, vq, acc)
+            speed = math.sqrt(vq[0] * vq[0] + vq[1] * vq[1] + vq[2] * vq[2])
+            # In the region: below the configured speed, and |g e3 + p̈_d| - δ|v_Q| > sup|u| here and now.
+            certified = (speed < self.speed_limit
+                         and math.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) - drag * speed
+                         > self.core.u_norm_bound)
+            axial = self._axial_drag * (n[0] * vq[0] + n[1] * vq[1] + n[2] * vq[2])
+        else:
+            out = self.core.evaluate(p, v, n, w3, g, reference.jerk, reference.snap, thrust_scale is not None)
         alpha = out.alpha
 
         # Yaw: n̈ = ω̇3 × n + ω3 × ṅ with ω̇3 = n × α.
@@ -336,6 +370,11 @@ class QuadrotorController:
             w2 * Jw0 - w0 * Jw2 + J1[0] * wd0 + J1[1] * wd1 + J1[2] * wd2,
             w0 * Jw1 - w1 * Jw0 + J2[0] * wd0 + J2[1] * wd1 + J2[2] * wd2,
         )
+        if drag:
+            return QuadrotorCommand(
+                self._thrust_scale * out.a + axial, torque, out.V, out.W, out.xi, out.e_omega_norm, p,
+                (pd[0], pd[1], pd[2]), yaw_error, out.a, alpha, tau3, certified=certified,
+            )
         if thrust_scale is None:
             return QuadrotorCommand(
                 self._thrust_scale * out.a, torque, out.V, out.W, out.xi, out.e_omega_norm, p,

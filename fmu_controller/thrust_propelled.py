@@ -9,6 +9,9 @@ V_θ(ξ) = c_θ ξ (so V_θ' = c_θ, V_θ'' = 0). The total derivative ω̇d is
 computed by the chain rule along the flow, in closed form: no finite
 differences. 3-vectors are plain tuples of floats, which at this size is
 several times faster than numpy.
+
+With a known linear drag (section 8) g is replaced by the state-dependent
+g̃ = g e3 + p̈_d + δ v_Q, whose derivatives along the flow enter Ṫ* and T̈*.
 """
 
 from __future__ import annotations
@@ -61,12 +64,26 @@ class ThrustPropelledController:
         self.u_norm_bound = math.sqrt(3.0) * law.u_bound
 
     def evaluate(self, p: Vec3, v: Vec3, n: Vec3, w3: Vec3, g: Vec3, g_dot: Vec3, g_ddot: Vec3,
-                 phi: bool = False) -> ThrustPropelledOutput:
+                 phi: bool = False, drag: float = 0.0, velocity: Vec3 | None = None,
+                 reference_acceleration: Vec3 | None = None) -> ThrustPropelledOutput:
         """p, v: position and velocity errors; n: thrust direction; w3 = Π(n) R ω.
 
         g = g e3 + p̈_d, g_dot = jerk of p_d, g_ddot = snap of p_d. With ``phi``, also
         Φ = ∂V/∂v · n, the rate at which a thrust-scale error changes V (section 6).
+
+        ``drag`` δ > 0 (1/s): the error dynamics are v̇ = a n - g̃ with g̃ = g + δ v_Q, the
+        isotropic part of a known linear drag (docs/controller.md, section 8); ``velocity`` is
+        the vehicle's velocity v_Q = v + v_d, ``reference_acceleration`` p̈_d. g̃ and its
+        derivatives along the flow, g̃̇ = ġ + δ (v̇ + p̈_d) and g̃̈ = g̈ + δ (v̈ + ġ), take the
+        place of g and its derivatives in T*, Ṫ* and T̈*.
         """
+        if drag:
+            if phi:
+                raise ValueError("Φ is not derived for the drag-compensated law (docs/controller.md, section 8)")
+            vq = velocity
+            acc_ref = reference_acceleration
+            g_dot_ref = g_dot
+            g = (g[0] + drag * vq[0], g[1] + drag * vq[1], g[2] + drag * vq[2])
         evaluate_axis = self.law.evaluate
         L0 = evaluate_axis(p[0], v[0])
         L1 = evaluate_axis(p[1], v[1])
@@ -81,9 +98,10 @@ class ThrustPropelledController:
         NN = T0 * T0 + T1 * T1 + T2 * T2
         N = math.sqrt(NN)
         if not N > 0.0:
+            what = "g e3 + p̈_d + δ v_Q" if drag else "g e3 + p̈_d"
             raise InfeasibleReferenceError(
-                f"|T*| = |g e3 + p̈_d + u| = {N!r} m/s²: the thrust direction is undefined "
-                f"(|g e3 + p̈_d| = {math.sqrt(g[0]**2 + g[1]**2 + g[2]**2)!r} m/s², "
+                f"|T*| = |{what} + u| = {N!r} m/s²: the thrust direction is undefined "
+                f"(|{what}| = {math.sqrt(g[0]**2 + g[1]**2 + g[2]**2)!r} m/s², "
                 f"sup|u| = {self.u_norm_bound!r} m/s²)"
             )
         iN = 1.0 / N
@@ -96,6 +114,9 @@ class ThrustPropelledController:
         nd0 = w31 * n2 - w32 * n1
         nd1 = w32 * n0 - w30 * n2
         nd2 = w30 * n1 - w31 * n0
+        if drag:  # g̃̇ = ġ + δ (v̇ + p̈_d), with v̇ = D: a function of (t, p, v, n), never of ω3
+            g_dot = (g_dot_ref[0] + drag * (D0 + acc_ref[0]), g_dot_ref[1] + drag * (D1 + acc_ref[1]),
+                     g_dot_ref[2] + drag * (D2 + acc_ref[2]))
 
         # Ṫ* = ġ + u_p v + u_v v̇ (per axis).
         Td0 = g_dot[0] + L0.u_p * v[0] + L0.u_v * D0
@@ -108,6 +129,9 @@ class ThrustPropelledController:
         Dd0 = a_dot * n0 + a * nd0 - g_dot[0]
         Dd1 = a_dot * n1 + a * nd1 - g_dot[1]
         Dd2 = a_dot * n2 + a * nd2 - g_dot[2]
+        if drag:  # g̃̈ = g̈ + δ (v̈ + ġ), v̈ = Ḋ
+            g_ddot = (g_ddot[0] + drag * (Dd0 + g_dot_ref[0]), g_ddot[1] + drag * (Dd1 + g_dot_ref[1]),
+                      g_ddot[2] + drag * (Dd2 + g_dot_ref[2]))
 
         # T̈* = g̈ + u_pp v² + 2 u_pv v D + u_vv D² + u_p D + u_v Ḋ.
         Tdd0 = (g_ddot[0] + L0.u_pp * v[0] * v[0] + 2.0 * L0.u_pv * v[0] * D0 + L0.u_vv * D0 * D0

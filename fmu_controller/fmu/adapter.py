@@ -53,14 +53,18 @@ OUTPUTS = list(v._replace(variability="discrete") for v in (
            "The thrust estimate theta^ k_T / m used in the thrust (1: the model's m/k_T; adaptive_thrust)"),
        Var("thrust_bound", "Real", "output", 0.0, "N",
            "Largest thrust the law can command, r m (sup|g e3 + p''_d| + sup|u|)/k_T (internal reference), "
-           "r = thrust_ratio_max with adaptive_thrust, else 1")]
+           "r = thrust_ratio_max with adaptive_thrust, else 1; with drag, + drag[3] v_c/k_T over the speeds "
+           "|v_Q| < v_c where the certificate holds")]
 ))
 PARAMETERS = (
     [_parameter("mass", "Real", "kg", "Vehicle mass")]
     + matrix("inertia", "parameter", "kg.m2", "Inertia matrix J, body frame")
     + [_parameter("k_T", "Real", "1", "Thrust gain: force along body z = k_T * thrust"),
-       _parameter("gravity", "Real", "m/s2", "Gravitational acceleration"),
-       _parameter("double_integrator", "Integer", None, "Double-integrator law: 1 or 2 (the paper's options)"),
+       _parameter("gravity", "Real", "m/s2", "Gravitational acceleration")]
+    + _vector("drag", "parameter", "N.s/m",
+              "Known linear drag coefficient along the body axis (the plant's drag[k]), compensated by the law; "
+              "0: none known; drag[1] = drag[2]")
+    + [_parameter("double_integrator", "Integer", None, "Double-integrator law: 1 or 2 (the paper's options)"),
        _parameter("saturation", "String", None, "Saturation family: sqrt or tanh"),
        _parameter("position_gain", "Real", "1/s2", "Slope at 0 of the position saturation sigma"),
        _parameter("position_bound", "Real", "m/s2", "Bound of the position saturation sigma"),
@@ -143,6 +147,7 @@ class QuadrotorController(FmiSlave):
         self.reference = None
         self.estimator = None  # the estimate of m/k_T with adaptive_thrust (controller state)
         self._zero_attitude_warned = False
+        self._region_warned = False  # the state left the drag-compensated region (warned once per run)
         self._warned: set[str] = set()
 
     # ------------------------------------------------------------------ configuration
@@ -189,6 +194,9 @@ class QuadrotorController(FmiSlave):
         estimator = self.estimator
         c = self.controller.compute(position, velocity, R, omega, reference,
                                     estimator.estimate if estimator is not None else None)
+        if not c.certified and not self._region_warned:
+            self._region_warned = True
+            self.warn(self._region_message(t, velocity, reference))
         values = (c.thrust, *c.torque, c.lyapunov, c.lyapunov_decrease, c.attitude_error,
                   c.angular_velocity_error, 0.0 if math.isnan(c.yaw_error) else c.yaw_error,
                   *c.position_error, *c.position_reference, c.thrust_ratio_estimate)
@@ -198,6 +206,16 @@ class QuadrotorController(FmiSlave):
                     raise SlaveError(f"{self.name_of(i)} = {x!r}: the command is not finite")
         v[self._command_slice] = values
         return c
+
+    def _region_message(self, t, velocity, reference) -> str:
+        controller = self.controller
+        speed = math.sqrt(sum(x * x for x in velocity))
+        a = reference.acceleration
+        g = math.sqrt(a[0] ** 2 + a[1] ** 2 + (a[2] + controller.vehicle.gravity) ** 2)
+        limit = min(controller.speed_limit, (g - controller.u_norm_bound) / controller.drag)
+        return (f"t = {t!r}: the speed |v_Q| = {speed:.6g} m/s is not below {limit:.6g} m/s, the speed up to which "
+                "the drag-compensated certificate holds (|T*| > 0 and the thrust bound); the command goes on, "
+                "V may rise until the speed is back in the region (warned once)")
 
     def _check_external(self, reference):
         for name, vec in zip(("position", "velocity", "acceleration", "jerk", "snap"), reference[:5]):

@@ -4,9 +4,10 @@ A file has a ``[vehicle]`` table (mass, inertia, k_T, gravity: shared by both
 FMUs), a ``[controller]`` table (gains and reference) and a ``[plant]`` table
 (limits, actuators, initial conditions). Values derived from others are
 computed here, not typed: the controller's ``thrust_limit`` is what the four
-rotors of the ``[plant]`` table give at full speed, 4 k_f w_max² / k_T, and
-its default ``adaptation_gain`` is (m/k_T)/g², which makes the estimate as fast
-as the position loop (docs/controller.md, section 6).
+rotors of the ``[plant]`` table give at full speed, 4 k_f w_max² / k_T, its
+default ``adaptation_gain`` is (m/k_T)/g², which makes the estimate as fast
+as the position loop (docs/controller.md, section 6), and its ``drag`` (the
+drag the law compensates, section 8) is the plant's: 0 in the shipped files.
 
 ``fmu_parameters`` flattens a table into FMU variable names: a vector
 ``x = [a, b, c]`` becomes ``x[1]``, ``x[2]``, ``x[3]``, a matrix ``M``
@@ -58,6 +59,9 @@ def load_vehicle(name: str = DEFAULT_VEHICLE) -> dict:
         raise DataError(f"vehicle {name!r}: [controller] thrust_limit is derived from the rotor data; "
                         "remove it from the file")
     data["controller"]["thrust_limit"] = rotor_thrust_limit(data)
+    if "drag" in data["controller"]:
+        raise DataError(f"vehicle {name!r}: [controller] drag is the [plant] table's drag; remove it from the file")
+    data["controller"]["drag"] = list(data["plant"]["drag"])
     vehicle = data["vehicle"]
     data["controller"].setdefault("adaptation_gain", vehicle["mass"] / vehicle["k_T"] / vehicle["gravity"] ** 2)
     return data

@@ -3,6 +3,7 @@
 This is the test's own reference integrator of paper eqs. f1-f3 (independent
 of ``fmu_plant``): the controller is evaluated continuously, not sampled, so
 the Lyapunov identity dV/dt = -W must hold to integration accuracy.
+``drag`` adds the plant's linear drag force -R diag(drag) Rᵀ v to the equations.
 """
 
 import math
@@ -45,9 +46,14 @@ class Trajectory:
         self.yaw_error = np.array([c.yaw_error for c in commands])
 
 
-def simulate(controller: QuadrotorController, reference, offset, R0, t_end, samples=2001, omega0=(0.0, 0.0, 0.0)):
-    """Integrate from p_d(0) + offset, at rest, attitude R0; ∫W carried as an extra state."""
+def simulate(controller: QuadrotorController, reference, offset, R0, t_end, samples=2001, omega0=(0.0, 0.0, 0.0),
+             drag=None):
+    """Integrate from p_d(0) + offset, at rest, attitude R0; ∫W carried as an extra state.
+
+    ``drag``: body-frame linear drag coefficients of the plant (N s/m), None for none.
+    """
     vehicle = controller.vehicle
+    D = None if drag is None else np.diag(drag) / vehicle.mass
     J = np.array(vehicle.inertia)
     J_inv = np.linalg.inv(J)
     e3g = np.array([0.0, 0.0, vehicle.gravity])
@@ -60,6 +66,8 @@ def simulate(controller: QuadrotorController, reference, offset, R0, t_end, samp
         w = x[15:18]
         c = command(t, x)
         acc = vehicle.k_T * c.thrust * R[:, 2] / vehicle.mass - e3g
+        if D is not None:
+            acc -= R @ D @ R.T @ x[3:6]
         w_dot = J_inv @ (-np.cross(w, J @ w) + np.array(c.torque))
         return np.concatenate([x[3:6], acc, (R @ skew(w)).ravel(), w_dot, [c.lyapunov_decrease]])
 
