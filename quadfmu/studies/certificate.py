@@ -53,9 +53,13 @@ def model_departures(values: Mapping[str, object], *, controller: str = "control
         out.append("thrust limits")
     if get(f"{plant}torque_limits") in (True, "true", 1):
         out.append("torque limits")
-    drag = [float(get(f"{plant}{kind}[{k}]", 0.0)) for kind in ("drag", "angular_drag") for k in (1, 2, 3)]
-    if any(d != 0.0 for d in drag):
-        out.append("drag")
+    # linear drag is in the model when the controller knows the plant's (its drag[k]); angular drag never is
+    drag = [float(get(f"{plant}drag[{k}]", 0.0)) for k in (1, 2, 3)]
+    known = [float(get(f"{controller}drag[{k}]", 0.0)) for k in (1, 2, 3)]
+    if any(_differs(d, c) for d, c in zip(drag, known)):
+        out.append("drag the controller does not know" if not any(known) else "drag other than the controller's")
+    if any(float(get(f"{plant}angular_drag[{k}]", 0.0)) != 0.0 for k in (1, 2, 3)):
+        out.append("angular drag")
     for name, label in (("mass", "mass"), ("k_T", "thrust gain k_T"), ("gravity", "gravity")):
         a, b = get(f"{plant}{name}"), get(f"{controller}{name}")
         if a is not None and b is not None and _differs(a, b):

@@ -56,3 +56,15 @@ def test_a_non_finite_v_is_a_rise():
 def test_outside_the_model_v_is_a_diagnostic():
     verdict = verdict_of([1.0, 1.1], departures=("drag",))
     assert verdict.label == "outside model, V rose" and "a diagnostic here, not a certificate" in verdict.lines()[0]
+
+
+def test_drag_the_controller_knows_is_inside_the_model():
+    from quadfmu.studies.certificate import model_departures
+
+    plant = {f"plant.drag[{k}]": d for k, d in zip((1, 2, 3), (0.17, 0.17, 0.2))}
+    known = {f"controller.drag[{k}]": d for k, d in zip((1, 2, 3), (0.17, 0.17, 0.2))}
+    assert model_departures(plant) == ["drag the controller does not know"]
+    assert model_departures(plant | known) == []
+    assert model_departures(plant | known | {"controller.drag[3]": 0.1}) == ["drag other than the controller's"]
+    assert model_departures(known) == ["drag other than the controller's"]  # the controller expects drag
+    assert model_departures(plant | known | {"plant.angular_drag[1]": 0.01}) == ["angular drag"]

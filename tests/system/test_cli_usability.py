@@ -39,7 +39,7 @@ def test_set_takes_vectors_matrices_and_units(system_ssp, tmp_path, capsys):
                          "--set", "plant.euler_start[1]=90deg", "--set", "plant.max_substep=500ms")
     assert code == 0, err
     verdict = json.loads(out)["verdict"]
-    assert verdict["departures"] == ["drag"]  # the controller's inertia is the plant's, the drag is not modelled
+    assert verdict["departures"] == ["drag the controller does not know"]  # the inertia is the plant's
     from quadfmu import results
 
     run_ = results.load(tmp_path / "r.csv", pandas=False)
