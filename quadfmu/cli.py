@@ -50,6 +50,25 @@ def _check_writable(path: Path, what: str) -> None:
         raise UsageError(f"cannot write the {what} {path}: {existing} is not a writable folder")
 
 
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+
+
+def _check_plot_path(path: Path) -> None:
+    _check_writable(path, "plot")
+    if path.suffix.lower() not in PLOT_FORMATS:
+        raise UsageError(f"cannot write the plot {path}: its name must end in {', '.join(PLOT_FORMATS)}")
+
+
+def _positive_number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
+    return value
+
+
 def _user_cache() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "quadfmu" / __version__
@@ -132,7 +151,7 @@ def simulate(args) -> int:
     output = Path(args.output)
     _check_writable(output, "results")
     if not args.no_plot:
-        _check_writable(Path(args.plot), "plot")
+        _check_plot_path(Path(args.plot))
     ssp_path = _system_path(args.ssp)
     with open_system(ssp_path) as files:
         start, stop, step = files.system.default_experiment
@@ -209,7 +228,7 @@ def plot(args) -> int:
 
     result = read_results(args.results)
     out = Path(args.output) if args.output else Path(args.results).with_suffix(".png")
-    _check_writable(out, "plot")
+    _check_plot_path(out)
     try:
         print(f"plot: {plot_result(result, out, title=Path(args.results).name)}")
     except KeyError as error:
@@ -325,14 +344,24 @@ def build(args) -> int:
 
 
 # ---------------------------------------------------------------------------------------------- parser
+class _Parser(argparse.ArgumentParser):
+    """One line on stderr and exit 2 for a mistake on the command line, as for every other bad input."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)  # --stop-tim is a typo, not --stop-time
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"quadfmu: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .engine import ORDERS
     from .system import DEFAULT_VEHICLE
 
-    parser = argparse.ArgumentParser(prog="quadfmu", description="Build and co-simulate the quadrotor controller "
-                                                                 "and plant FMUs.")
+    parser = _Parser(prog="quadfmu", description="Build and co-simulate the quadrotor controller and plant FMUs.")
     parser.add_argument("--version", action="version", version=f"quadfmu {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     system_help = (f"system file (default: {LOCAL_DIST}/QuadrotorSystem.ssp in the current folder, else the "
                    f"user cache {_user_cache()}/; built into ./{LOCAL_DIST} where the current folder is "
                    "writable, else into the cache)")
@@ -358,7 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--output", default="results/simulation.csv", help="result CSV (default: results/simulation.csv)")
     s.add_argument("--plot", default="results/simulation.png", help="plot PNG (default: results/simulation.png)")
     s.add_argument("--no-plot", action="store_true", help="do not draw the plot")
-    s.add_argument("--settle-tolerance", type=float, default=0.05,
+    s.add_argument("--settle-tolerance", type=_positive_number, default=0.05,
                    help="m: the settling time is to this error, the steady-state errors after it (default: 0.05)")
     s.add_argument("--json", action="store_true", help="print the summary as one JSON object, for scripts")
     s.set_defaults(run=simulate)

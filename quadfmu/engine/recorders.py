@@ -107,13 +107,17 @@ class CsvRecorder:
 def read_results(path) -> dict[str, np.ndarray]:
     """A result CSV (as written by the master) as name -> column."""
     path = Path(path)
-    with path.open(newline="") as f:
-        rows = csv.reader(f)
-        header = next(rows, [])  # quoted: names such as R[1,2] hold commas
-        if not header or header[0] != "time":
-            raise ResultFileError(f"{path} is not a result file (its first column is not 'time')")
+    with path.open(newline="", encoding="utf-8") as f:
         try:
+            rows = csv.reader(f)
+            header = next(rows, [])  # quoted: names such as R[1,2] hold commas
+            if not header or header[0] != "time":
+                raise ResultFileError(f"{path} is not a result file (its first column is not 'time')")
             data = np.array([[float(x) for x in row] for row in rows if len(row) == len(header)], ndmin=2)
+        except UnicodeDecodeError:
+            raise ResultFileError(f"{path} is not a result file (not UTF-8 text)") from None
+        except csv.Error as error:
+            raise ResultFileError(f"{path} is not a result file ({error})") from None
         except ValueError as error:
             raise ResultFileError(f"{path}: {error}") from None
     if data.size == 0:

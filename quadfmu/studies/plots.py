@@ -144,7 +144,8 @@ def plot_result(result, path, title: str = "", controller: str = "controller.", 
         ax = fig.add_subplot(rows, 2, next(slot))
         if euler is not None:
             for k, label in enumerate(("roll", "pitch", "yaw")):
-                ax.plot(t, np.degrees(euler[:, k]), lw=1, label=label)
+                angle = np.unwrap(euler[:, k]) if k == 2 else euler[:, k]  # yaw past 180 degrees turns on
+                ax.plot(t, np.degrees(angle), lw=1, label=label)
         if yaw_error is not None:
             ax.plot(t, np.degrees(yaw_error), "k--", lw=1, label="yaw error (about the thrust axis)")
         ax.set_xlabel("t [s]")
@@ -169,6 +170,6 @@ def plot_result(result, path, title: str = "", controller: str = "controller.", 
     fig.tight_layout()
     path = Path(path)
     with atomic_output(path) as partial:
-        fig.savefig(partial, dpi=100, format="png")
+        fig.savefig(partial, dpi=100, format=path.suffix.lower().lstrip(".") or "png")
     plt.close(fig)
     return path

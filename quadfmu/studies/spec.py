@@ -246,7 +246,9 @@ def load_spec(path, *, ssp: Path | None = None) -> Spec:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise SpecError(f"{where}: no such file") from None
-    except (OSError, UnicodeDecodeError) as error:
+    except UnicodeDecodeError as error:
+        raise SpecError(f"{where}: not a SPEC: not UTF-8 text (byte {error.start})") from None
+    except OSError as error:
         raise SpecError(f"{where}: {error}") from None
     except tomllib.TOMLDecodeError as error:
         raise SpecError(f"{where}: not valid TOML: {' '.join(str(error).split())}") from None

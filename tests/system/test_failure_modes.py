@@ -196,3 +196,31 @@ def test_values_are_parsed_strictly_for_their_fmi_type():
                        ("Integer", "2147483648"), ("Integer", "1_000"), ("Boolean", "yes"), ("String", 3)):
         with pytest.raises(ValueTypeError):
             convert_value("x", kind, text)
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["simulate", "--stop-time", "abc"], "argument --stop-time: invalid float value: 'abc'"),
+    (["simulate", "--order", "gauss"], "argument --order: invalid choice: 'gauss'"),
+    (["simulat"], "argument command: invalid choice: 'simulat'"),
+    (["simulate", "--stop-tim", "1"], "unrecognized arguments: --stop-tim 1"),
+    (["simulate", "--settle-tolerance", "-1"], "argument --settle-tolerance: '-1' is not a positive number"),
+    (["simulate", "--plot", "out.xyz"], "its name must end in .png, .pdf, .svg"),
+    (["plot", "binary.csv"], "binary.csv is not a result file (not UTF-8 text)"),
+    (["animate", "binary.csv"], "binary.csv is not a result file (not UTF-8 text)"),
+    (["plot", "good.csv", "--output", "x.xyz"], "its name must end in .png, .pdf, .svg"),
+    (["sweep", "binary.csv"], "binary.csv: not a SPEC: not UTF-8 text"),
+])
+def test_command_line_mistakes_are_one_line(tmp_path, args, fragment):
+    (tmp_path / "binary.csv").write_bytes(b"time,x\n\xa9\xff\x00\x01")
+    (tmp_path / "good.csv").write_text("time,plant.position[1]\n0,1\n")
+    one_line(quadfmu(*args, cwd=tmp_path), fragment)
+    assert not (tmp_path / "out.xyz").exists() and not (tmp_path / "x.xyz").exists()
+
+
+def test_a_plot_takes_the_format_of_its_name(system_ssp, tmp_path):
+    run = quadfmu("simulate", "--ssp", str(system_ssp), "--stop-time", "0.2", "--plot", "run.svg", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert (tmp_path / "run.svg").read_text().lstrip().startswith("<?xml")
+    run = quadfmu("plot", "results/simulation.csv", "--output", "run.pdf", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert (tmp_path / "run.pdf").read_bytes()[:5] == b"%PDF-"

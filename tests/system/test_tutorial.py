@@ -59,7 +59,7 @@ EXPECTED = {
         ["results/rotors.png", "results/rotors_known_drag.png"]),
     6: (["30 runs (9 failed)"], ["examples/tutorial/sweep.csv", "examples/tutorial/report.html"]),
     7: (["largest position difference from quadfmu simulate: "], []),
-    8: (["plot: results/container.png"], ["container.csv", "results/container.png"]),
+    8: (["plot: results/container.png"], ["results/container.csv", "results/container.png"]),
 }
 
 
