@@ -52,6 +52,7 @@ __all__ = ["DEFAULT_MAX_LENGTH", "ENTRY_NAMESPACES", "MAX_STEP_SIZE", "FmiSlave"
 # References to the namespace of the FMU's entry script, held for pythonfmu (see quadfmu.build.fmus).
 ENTRY_NAMESPACES: list = []
 
+MAX_GET_BLOCKS = 16  # blocks of value references remembered for the getters' fast path
 MAX_STEP_SIZE = 10.0  # s: the largest communication step either FMU takes in one doStep (bounded work per call)
 DEFAULT_MAX_LENGTH = 256  # characters of a String variable, unless its Var says otherwise
 _MESSAGE_VALUE = 120  # characters of a value quoted in a message
@@ -114,7 +115,7 @@ class FmiSlave(Fmi2Slave):
         self.phase = "instantiated"
         self._configured = False  # the model matches the parameters in the store
         self._outputs_current = False  # initialization-mode outputs match the store
-        self._last_get_vrs = self._last_get_fetch = None
+        self._get_blocks = {}  # tuple of value references a host reads -> how to fetch them, checked once
         self._last_set_vrs = self._last_set_slice = None
         self._initial_warning = None
         self._stepping = False  # stepping, no latched failure, no refused input: doStep's fast path
@@ -228,8 +229,12 @@ class FmiSlave(Fmi2Slave):
         try:
             if self.phase == "initialization":
                 self._refresh_initial_outputs()
-            if vrs == self._last_get_vrs:  # hosts read the same references every step: checked once
-                return self._last_get_fetch(self.values)
+            try:
+                fetch = self._get_blocks.get(tuple(vrs))  # hosts read the same few blocks every step
+            except TypeError:  # references that are not even hashable: the checked path says why
+                fetch = None
+            if fetch is not None:
+                return fetch(self.values)
             out = self._get("fmi2GetReal", "Real", vrs)
             self._remember_block(vrs, "get")
             return out
@@ -267,13 +272,16 @@ class FmiSlave(Fmi2Slave):
         known = bool(vrs) and all(self._known(i) and self._kinds[i] == "Real" for i in vrs)
         block = known and vrs == list(range(vrs[0], vrs[0] + len(vrs)))
         if which == "get":
-            self._last_get_vrs = vrs if known else None
+            if not known:
+                return
+            if len(self._get_blocks) >= MAX_GET_BLOCKS:  # a host reading ever new blocks: start over
+                self._get_blocks.clear()
             if block:
                 span = slice(vrs[0], vrs[0] + len(vrs))
-                self._last_get_fetch = lambda values: values[span]
-            elif known:
+                self._get_blocks[tuple(vrs)] = lambda values: values[span]
+            else:
                 pick = itemgetter(*vrs) if len(vrs) > 1 else (lambda values, i=vrs[0]: (values[i],))
-                self._last_get_fetch = lambda values: list(pick(values))
+                self._get_blocks[tuple(vrs)] = lambda values: list(pick(values))
         elif block and self._settable.issuperset(vrs):
             self._last_set_vrs = vrs
             self._last_set_slice = slice(vrs[0], vrs[0] + len(vrs))
@@ -516,7 +524,7 @@ class FmiSlave(Fmi2Slave):
         self._settable = set(state.settable)
         self._bad = {vr: f"{self.name_of(vr)} holds a value that was refused" for vr in state.bad}
         self._last_set_vrs = self._last_set_slice = None
-        self._last_get_vrs = self._last_get_fetch = None
+        self._get_blocks = {}
         self.failure = state.failure
         self.phase = state.phase
         self._update_stepping()

@@ -540,3 +540,17 @@ def test_reset_returns_to_the_initial_state(open_plant):
     assert p.output_list() == initial
     assert _run(p, 0.0, 200) == first
     assert not p.messages(ERROR)
+
+
+def test_getters_answer_every_block_right_however_many_a_host_alternates(open_plant):
+    """The getters remember the blocks a host reads (MAX_GET_BLOCKS of them): alternating blocks, scattered
+    references, repeats and more blocks than remembered all read what one full read of the outputs reads."""
+    p = open_plant("blocks", inputs={"thrust": 12.0, "torque[1]": 0.01, "torque[3]": -0.02})
+    names = list(OUTPUT_NAMES)
+    blocks = [names[0:3], names[3:6], [names[5], names[0], names[5]], names[::-1]] + [[n] for n in names[:24]]
+    ports = [p.inst.real_port(block) for block in blocks]
+    for k in range(6):
+        assert p.step(k * 1e-3, 1e-3, {"thrust": 12.0 + k}) == OK
+        full = dict(zip(names, p.output_list()))
+        for block, port in zip(blocks, ports):
+            assert port.get() == [full[n] for n in block], block
