@@ -9,35 +9,24 @@ import pytest
 from adaptive_loop import simulate, simulate_sampled
 from continuous_loop import INERTIA, rotation_x, rotation_z
 from quadfmu.system.vehicles import fmu_parameters, load_vehicle
+from thrust_propelled_cases import controllers, tilted_path
 from fmu_controller.configuration import configure
-from fmu_controller.double_integrator import make_law
 from fmu_controller.errors import InfeasibleReferenceError, ParameterError
 from fmu_controller.feasibility import check_feasibility
 from fmu_controller.quadrotor import ControllerGains, QuadrotorController, ThrustEstimator, VehicleParameters
 from fmu_controller.references import make_reference
-from fmu_controller.saturation import make_saturation
-from fmu_controller.thrust_propelled import ThrustPropelledController
 
 EPS = np.finfo(float).eps
 G = 9.81
 
 
-def core_controllers():
-    for option in (1, 2):
-        for kind in ("sqrt", "tanh"):
-            sigma = make_saturation(kind, 1.0, 1.2)
-            rho = make_saturation(kind, 2.0, 2.0)
-            law = make_law(option, sigma, rho, beta=0.5, k_sigma=0.8)
-            yield pytest.param(ThrustPropelledController(law, 2.0, 3.0, 4.0, 0.5), id=f"option{option}-{kind}")
+core_controllers = controllers
 
 
 def reference(t):
     """g(t) = g e3 + p̈_d and its two derivatives for a tilted, two-frequency path."""
-    w1, w2 = 0.7, 1.3
-    acc = np.array([-0.8 * w1**2 * math.cos(w1 * t), -0.5 * w2**2 * math.sin(w2 * t), -0.3 * w1**2 * math.sin(w1 * t)])
-    jerk = np.array([0.8 * w1**3 * math.sin(w1 * t), -0.5 * w2**3 * math.cos(w2 * t), -0.3 * w1**3 * math.cos(w1 * t)])
-    snap = np.array([0.8 * w1**4 * math.cos(w1 * t), 0.5 * w2**4 * math.sin(w2 * t), 0.3 * w1**4 * math.sin(w1 * t)])
-    return tuple(acc + [0.0, 0.0, G]), tuple(jerk), tuple(snap)
+    _, g, jerk, snap, _ = tilted_path(t)
+    return tuple(g), tuple(jerk), tuple(snap)
 
 
 def random_states(rng, count):

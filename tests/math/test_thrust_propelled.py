@@ -1,10 +1,10 @@
 """Backstepping controller: ω̇d and dV/dt = -W checked along the flow by central differences."""
 
-import math
 
 import numpy as np
 import pytest
 
+from thrust_propelled_cases import controllers, tilted_path
 from fmu_controller.double_integrator import make_law
 from fmu_controller.errors import InfeasibleReferenceError, ParameterError
 from fmu_controller.saturation import make_saturation
@@ -13,22 +13,10 @@ from fmu_controller.thrust_propelled import ThrustPropelledController
 G = 9.81
 
 
-def controllers():
-    for option in (1, 2):
-        for kind in ("sqrt", "tanh"):
-            sigma = make_saturation(kind, 1.0, 1.2)
-            rho = make_saturation(kind, 2.0, 2.0)
-            law = make_law(option, sigma, rho, beta=0.5, k_sigma=0.8)
-            yield pytest.param(ThrustPropelledController(law, 2.0, 3.0, 4.0, 0.5), id=f"option{option}-{kind}")
-
-
 def reference(t):
     """g(t) = g e3 + p̈_d and its two derivatives for a tilted, two-frequency path."""
-    w1, w2 = 0.7, 1.3
-    acc = np.array([-0.8 * w1**2 * math.cos(w1 * t), -0.5 * w2**2 * math.sin(w2 * t), -0.3 * w1**2 * math.sin(w1 * t)])
-    jerk = np.array([0.8 * w1**3 * math.sin(w1 * t), -0.5 * w2**3 * math.cos(w2 * t), -0.3 * w1**3 * math.cos(w1 * t)])
-    snap = np.array([0.8 * w1**4 * math.cos(w1 * t), 0.5 * w2**4 * math.sin(w2 * t), 0.3 * w1**4 * math.sin(w1 * t)])
-    return acc + [0.0, 0.0, G], jerk, snap
+    _, g, jerk, snap, _ = tilted_path(t)
+    return g, jerk, snap
 
 
 def flow(ctrl, t, x):
