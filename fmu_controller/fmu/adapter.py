@@ -244,20 +244,27 @@ class QuadrotorController(FmiSlave):
             self.estimator.advance(h, command)
 
     def get_memory(self):
-        return (self._zero_attitude_warned, None if self.estimator is None else self.estimator.estimate)
+        # the warned-once flags travel with the state, so that a restored run does not warn again
+        return (self._zero_attitude_warned, None if self.estimator is None else self.estimator.estimate,
+                self._region_warned)
 
     def set_memory(self, memory):
-        warned, estimate = memory
+        warned, estimate, region_warned = memory
         if (estimate is None) != (self.estimator is None):
             raise ValueError("the state's thrust estimate does not match adaptive_thrust")
         if estimate is not None:
             self.estimator.restore(estimate)  # refuses one outside this configuration's interval
         self._zero_attitude_warned = warned
+        self._region_warned = region_warned
 
     @classmethod
     def check_memory(cls, memory):
-        if not (isinstance(memory, tuple) and len(memory) == 2 and isinstance(memory[0], bool)
-                and (memory[1] is None or (isinstance(memory[1], float) and math.isfinite(memory[1])))):
-            raise ValueError(f"{memory!r} is not the controller's memory (a flag and a thrust estimate)")
+        if isinstance(memory, tuple) and len(memory) == 2:  # a state saved before the region flag existed
+            memory = (*memory, False)
+        if not (isinstance(memory, tuple) and len(memory) == 3 and isinstance(memory[0], bool)
+                and (memory[1] is None or (isinstance(memory[1], float) and math.isfinite(memory[1])))
+                and isinstance(memory[2], bool)):
+            raise ValueError(f"{memory!r} is not the controller's memory (two warned-once flags and a thrust "
+                             "estimate)")
         return memory
 

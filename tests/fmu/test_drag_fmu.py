@@ -75,6 +75,31 @@ def test_leaving_the_certified_region_is_warned_once(controller):
     assert "|v_Q| = 25 m/s is not below 20.62" in warnings[0]
 
 
+def test_the_warning_travels_with_the_state(controller):
+    """A state saved after the warning, restored (also through its serialized form), does not warn again;
+    one saved before it warns once more."""
+    c = controller()
+    c.initialize(parameters=CIRCLE | KNOWN)
+    port_in = c.real_port(STATE)
+    before = c.get_state()
+    port_in.set(tilted_state(0.0, (0.0, 0.0, 1.0), (0.0, 0.0, -25.0)))
+    c.step(0.0, 0.001)
+    after = c.serialize_state(c.get_state())
+
+    def warnings():
+        return [m.message for m in c.messages if m.status == 1 and "not below" in m.message]
+
+    assert len(warnings()) == 1
+    c.set_state(c.deserialize_state(after))
+    port_in.set(tilted_state(0.0, (0.0, 0.0, 1.0), (0.0, 0.0, -25.0)))
+    c.step(0.001, 0.001)
+    assert len(warnings()) == 1
+    c.set_state(before)
+    port_in.set(tilted_state(0.0, (0.0, 0.0, 1.0), (0.0, 0.0, -25.0)))
+    c.step(0.0, 0.001)
+    assert len(warnings()) == 2
+
+
 @pytest.mark.parametrize("parameters, message", [
     ({"drag[1]": 0.1, "drag[2]": 0.2}, r"drag\[1\] = 0.1 and drag\[2\] = 0.2 N s/m differ"),
     ({"drag[3]": 0.1}, r"drag\[3\] = 0.1 N s/m with drag\[1\] = drag\[2\] = 0"),
