@@ -27,8 +27,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import simulate_fmu
 
-from quadfmu.engine import ArrayRecorder, Master
-from quadfmu.system import open_system
+from quadfmu.engine import run_archive
 
 STOP, H = 10.0, 0.001  # s
 XYZ = (1, 2, 3)
@@ -80,10 +79,7 @@ def fly(container):
 def quadfmu_simulate(ssp, order="sequential"):
     """The project's master on the same scenario, every step: (positions (n + 1, 3), final |position_error|)."""
     record = [f"plant.position[{k}]" for k in XYZ] + [f"controller.position_error[{k}]" for k in XYZ]
-    with open_system(ssp) as files, Master(files.system, files.fmus, order=order) as master:
-        recorder = ArrayRecorder()
-        master.run(files.parameters(), stop_time=STOP, step=H, record=record, recorders=[recorder])
-    rows = np.array(recorder.rows)
+    rows = run_archive(ssp, stop_time=STOP, step=H, record=record, order=order)
     return rows[:, 1:4], float(np.linalg.norm(rows[-1, 4:7]))
 
 

@@ -34,8 +34,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmugym import FMUGym, FMUGymConfig, VarSpace
 
-from quadfmu.engine import ArrayRecorder, Master
-from quadfmu.system import open_system
+from quadfmu.engine import run_archive
 
 STOP, H = 10.0, 0.001  # s
 XYZ = (1, 2, 3)
@@ -108,10 +107,7 @@ def fly(dist):
 def quadfmu_simulate(ssp, order="sequential"):
     """The project's master on the same scenario, every step: (positions (n + 1, 3), final |position_error|)."""
     record = [f"plant.position[{k}]" for k in XYZ] + [f"controller.position_error[{k}]" for k in XYZ]
-    with open_system(ssp) as files, Master(files.system, files.fmus, order=order) as master:
-        recorder = ArrayRecorder()
-        master.run(files.parameters(), stop_time=STOP, step=H, record=record, recorders=[recorder])
-    rows = np.array(recorder.rows)
+    rows = run_archive(ssp, stop_time=STOP, step=H, record=record, order=order)
     return rows[:, 1:4], float(np.linalg.norm(rows[-1, 4:7]))
 
 

@@ -219,3 +219,17 @@ def test_the_result_loader_reads_what_the_master_writes(extracted, tmp_path):
         return
     frame = results.load(tmp_path / "run.csv")
     assert list(frame.columns) == memory.columns and frame["plant.R[1,2]"].tolist() == loaded["plant.R[1,2]"].tolist()
+
+
+def test_run_archive_records_every_step_from_the_start(system_ssp):
+    from quadfmu.engine import run_archive
+
+    record = ["plant.position[3]", "controller.thrust"]
+    rows = run_archive(system_ssp, stop_time=0.01, step=0.001, record=record)
+    assert rows.shape == (11, 3)
+    assert rows[:, 0].tolist() == [n * 0.001 for n in range(11)]
+    assert rows[0, 1] == 0.0 and rows[0, 2] > 0.0  # the plant starts at the origin; the controller lifts it
+    crazyflie = run_archive(system_ssp, stop_time=0.01, step=0.001, record=record, parameter_sets=["crazyflie"])
+    assert crazyflie[0, 2] < 0.1 * rows[0, 2]  # 27 g instead of ~1 kg
+    jacobi = run_archive(system_ssp, stop_time=0.01, step=0.001, record=record, order="jacobi")
+    assert jacobi[-1, 1] != rows[-1, 1]
