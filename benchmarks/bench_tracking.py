@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from quadfmu.build import build_fmu
-from quadfmu.build.fmus import COSIMULATION_FLAGS
+from quadfmu.build.fmus import COSIMULATION_FLAGS, ENTRY_SCRIPT  # pythonfmu 0.7.0: the script holds its namespace
 from quadfmu.build.model_description import rewrite_fmu_model_description
 from quadfmu.engine import ArrayRecorder, Master
 from quadfmu.system import closed_loop_system, fmu_parameters, load_vehicle
@@ -84,19 +84,6 @@ GEOMETRIC_NAME = "GeometricSE3Controller"
 GEOMETRIC_PACKAGE = "geometric_se3_bench_fmu"  # the package's name inside the FMU: no other FMU uses it
 GEOMETRIC_SCRIPT = "geometric_se3_bench_slave.py"
 GEOMETRIC_DEFAULTS = "geometric_se3_defaults.json"  # adapter.DEFAULTS_FILE
-# As quadfmu.build.fmus.ENTRY_SCRIPT: pythonfmu 0.7.0 re-executes the script at every instantiation
-# and releases one reference to its namespace too many, so the namespace is held here.
-ENTRY_SCRIPT = '''"""pythonfmu entry point of {name}.fmu; the slave class lives in {package}.adapter."""
-
-from {package} import plumbing as _plumbing
-from {package}.adapter import {name}
-
-if not _plumbing.ENTRY_NAMESPACES:
-    _plumbing.ENTRY_NAMESPACES.extend([globals()] * 64)
-_plumbing.ENTRY_NAMESPACES.append(globals())
-
-__all__ = ["{name}"]
-'''
 
 
 def _source(module: str) -> Path:
@@ -132,7 +119,8 @@ def build_geometric_fmu(out: Path) -> Path:
             shutil.copy(_source("fmu_controller") / name, package / name)
         shutil.copytree(_source("quadfmu_slave"), package / "plumbing", ignore=ignore)
         script = stage / GEOMETRIC_SCRIPT
-        script.write_text(ENTRY_SCRIPT.format(name=GEOMETRIC_NAME, package=GEOMETRIC_PACKAGE))
+        script.write_text(ENTRY_SCRIPT.format(name=GEOMETRIC_NAME, module=f"{GEOMETRIC_PACKAGE}.adapter",
+                                              plumbing=f"{GEOMETRIC_PACKAGE}.plumbing"))
         defaults = stage / GEOMETRIC_DEFAULTS
         defaults.write_text(json.dumps(geometric_parameters(VEHICLES[0]), indent=1, sort_keys=True))
         try:

@@ -64,10 +64,10 @@ _IGNORED = shutil.ignore_patterns("__pycache__", "*.pyc")
 # namespace is freed (and the next instantiation crashes) unless something holds extra
 # references: the buffer below, plus one per execution. The class is defined once, in the
 # package, and only bound here, so that re-executing the script creates nothing new.
-ENTRY_SCRIPT = '''"""pythonfmu entry point of {name}.fmu; the slave class lives in {package}.fmu."""
+ENTRY_SCRIPT = '''"""pythonfmu entry point of {name}.fmu; the slave class lives in {module}."""
 
-from {package}.fmu import plumbing as _plumbing
-from {package}.fmu import {name}
+import {plumbing} as _plumbing
+from {module} import {name}
 
 if not _plumbing.ENTRY_NAMESPACES:
     _plumbing.ENTRY_NAMESPACES.extend([globals()] * 64)
@@ -88,7 +88,8 @@ def _stage(name: str, spec: FmuSpec, stage: Path, defaults: dict) -> tuple[Path,
     shutil.rmtree(plumbing)
     shutil.copytree(_source(_PLUMBING), plumbing, ignore=_IGNORED)
     script = stage / spec.script
-    script.write_text(ENTRY_SCRIPT.format(name=name, package=spec.private))
+    script.write_text(ENTRY_SCRIPT.format(name=name, module=f"{spec.private}.fmu",
+                                          plumbing=f"{spec.private}.fmu.plumbing"))
     defaults_file = stage / spec.defaults
     defaults_file.write_text(json.dumps(defaults, indent=1, sort_keys=True))
     return script, [package, defaults_file]
