@@ -9,7 +9,7 @@ import pytest
 from adaptive_loop import simulate, simulate_sampled
 from continuous_loop import INERTIA, rotation_x, rotation_z
 from quadfmu.system.vehicles import fmu_parameters, load_vehicle
-from thrust_propelled_cases import controllers, tilted_path
+from thrust_propelled_cases import controllers, random_states, tilted_path
 from fmu_controller.configuration import configure
 from fmu_controller.errors import InfeasibleReferenceError, ParameterError
 from fmu_controller.feasibility import check_feasibility
@@ -18,6 +18,7 @@ from fmu_controller.references import make_reference
 
 EPS = np.finfo(float).eps
 G = 9.81
+SCALES = [0.05, 0.5, 5.0, 50.0]  # m and m/s: errors from centimetres to tens of metres
 
 
 core_controllers = controllers
@@ -27,17 +28,6 @@ def reference(t):
     """g(t) = g e3 + p̈_d and its two derivatives for a tilted, two-frequency path."""
     _, g, jerk, snap, _ = tilted_path(t)
     return tuple(g), tuple(jerk), tuple(snap)
-
-
-def random_states(rng, count):
-    """(t, p, v, n, ω3): unit n, ω3 ⊥ n, errors from centimetres to tens of metres."""
-    for _ in range(count):
-        n = rng.normal(size=3)
-        n /= np.linalg.norm(n)
-        w3 = rng.normal(size=3) * rng.choice([0.3, 3.0])
-        w3 -= n * (n @ w3)
-        scale = rng.choice([0.05, 0.5, 5.0, 50.0])
-        yield rng.uniform(0, 10), rng.normal(size=3) * scale, rng.normal(size=3) * scale, n, w3
 
 
 def central_difference(f, h):
@@ -52,7 +42,7 @@ def test_phi_is_the_v_derivative_of_the_whole_V_along_n(ctrl):
     rng = np.random.default_rng(12)
     checked = 0
     worst = 0.0
-    for t, p, v, n, w3 in random_states(rng, 400):
+    for t, p, v, n, w3 in random_states(rng, 400, SCALES):
         g, g_dot, g_ddot = reference(t)
         args = (tuple(p), tuple(v), tuple(n), tuple(w3), g, g_dot, g_ddot)
         out = ctrl.evaluate(*args, phi=True)
@@ -95,7 +85,7 @@ def test_V_changes_by_the_thrust_error_term_along_the_true_flow(ctrl, ratio):
     """dV/dt = -W - (k_T/m) ϑ̃ a Φ with (k_T/m) ϑ̃ = 1 - ϑ̂/ϑ: the identity the adaptive law rests on."""
     rng = np.random.default_rng(int(ratio * 100))
     checked = 0
-    for t, p, v, n, w3 in random_states(rng, 100):
+    for t, p, v, n, w3 in random_states(rng, 100, SCALES):
         x = np.concatenate([p, v, n, w3])
         dx, out = true_flow(ctrl, t, x, ratio)
         if out.xi > 1.95:
@@ -121,7 +111,7 @@ def test_holding_e_omega_instead_of_omega3_gives_the_wrong_phi(ctrl):
     rng = np.random.default_rng(21)
     wrong = 0
     checked = 0
-    for t, p, v, n, w3 in random_states(rng, 100):
+    for t, p, v, n, w3 in random_states(rng, 100, SCALES):
         g, g_dot, g_ddot = reference(t)
         out = ctrl.evaluate(tuple(p), tuple(v), tuple(n), tuple(w3), g, g_dot, g_ddot, phi=True)
         if out.xi > 1.95:

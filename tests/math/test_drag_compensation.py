@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from continuous_loop import INERTIA, rotation_x, rotation_z, simulate
-from thrust_propelled_cases import controllers, tilted_path
+from thrust_propelled_cases import controllers, packed_states, tilted_path
 from fmu_controller.configuration import configure
 from fmu_controller.drag import invariant_level, validate_drag
 from fmu_controller.errors import InfeasibleReferenceError, ParameterError
@@ -25,6 +25,7 @@ from fmu_controller.references import make_reference
 from quadfmu.system.vehicles import fmu_parameters, load_vehicle
 
 G = 9.81
+SCALES, VELOCITY_SCALES = [0.5, 5.0, 50.0], [0.5, 2.0, 8.0]  # m, m/s
 # The plants' drag in tests/system/test_rotor_flight.py: rotor drag at hover, N s/m.
 DRAG = {"quadrotor_1kg": (0.17, 0.17, 0.2), "crazyflie": (0.0055, 0.0055, 0.0062)}
 
@@ -43,22 +44,12 @@ def flow(ctrl, t, x, delta):
     return dx, out
 
 
-def random_states(rng, count):
-    for _ in range(count):
-        n = rng.normal(size=3)
-        n /= np.linalg.norm(n)
-        w3 = rng.normal(size=3) * rng.choice([0.3, 3.0])
-        w3 -= n * (n @ w3)
-        p_scale, v_scale = rng.choice([0.5, 5.0, 50.0]), rng.choice([0.5, 2.0, 8.0])
-        yield rng.uniform(0, 10), np.concatenate([rng.normal(size=3) * p_scale, rng.normal(size=3) * v_scale, n, w3])
-
-
 @pytest.mark.parametrize("delta", [0.17, 0.5])
 @pytest.mark.parametrize("ctrl", list(controllers()))
 def test_lyapunov_derivative_and_omega_d_dot_along_the_flow_with_drag(ctrl, delta):
     rng = np.random.default_rng(23)
     checked, worst = 0, 0.0
-    for t, x in random_states(rng, 150):
+    for t, x in packed_states(rng, 150, SCALES, VELOCITY_SCALES):
         dx, out = flow(ctrl, t, x, delta)
         if out.xi > 1.95 or out.T_star_norm < 0.5:  # near the singular attitude, or T* near 0: FD ill-conditioned
             continue
@@ -85,7 +76,7 @@ def test_omega_d_does_not_depend_on_omega3(ctrl):
     # The backstepping needs ωd(t, p, v, n): with the isotropic drag in g̃ it still holds, since
     # g̃̇ = ġ + δ (v̇ + p̈_d) involves v̇ = a n - g̃, not ṅ = ω3 × n.
     rng = np.random.default_rng(4)
-    for t, x in random_states(rng, 50):
+    for t, x in packed_states(rng, 50, SCALES, VELOCITY_SCALES):
         _, out = flow(ctrl, t, x, 0.3)
         y = x.copy()
         y[9:12] = rng.normal(size=3) * 5.0
@@ -100,7 +91,7 @@ def test_thrust_vector_with_drag(ctrl):
     # T* = g e3 + p̈_d + δ v_Q + u, so |T*| ≥ |g e3 + p̈_d| - δ |v_Q| - sup|u|.
     rng = np.random.default_rng(8)
     delta = 0.2
-    for t, x in random_states(rng, 200):
+    for t, x in packed_states(rng, 200, SCALES, VELOCITY_SCALES):
         vel, g, _, _, _ = reference(t)
         _, out = flow(ctrl, t, x, delta)
         speed = np.linalg.norm(x[3:6] + vel)
@@ -124,7 +115,7 @@ def test_lower_bounds_of_V_behind_the_invariant_level(option):
     law = controller.law
     sigma = law.sigma
     rng = np.random.default_rng(2)
-    for t, x in random_states(rng, 400):
+    for t, x in packed_states(rng, 400, SCALES, VELOCITY_SCALES):
         x[3:6] *= rng.choice([0.1, 1.0, 5.0])
         vel, g, gd, gdd, _ = reference(t)
         out = controller.core.evaluate(tuple(x[:3]), tuple(x[3:6]), tuple(x[6:9]), tuple(x[9:12]), tuple(g),

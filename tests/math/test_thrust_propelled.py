@@ -4,13 +4,14 @@
 import numpy as np
 import pytest
 
-from thrust_propelled_cases import controllers, tilted_path
+from thrust_propelled_cases import controllers, packed_states, tilted_path
 from fmu_controller.double_integrator import make_law
 from fmu_controller.errors import InfeasibleReferenceError, ParameterError
 from fmu_controller.saturation import make_saturation
 from fmu_controller.thrust_propelled import ThrustPropelledController
 
 G = 9.81
+SCALES = [0.5, 5.0, 50.0]  # m and m/s: errors from decimetres to tens of metres
 
 
 def reference(t):
@@ -28,21 +29,11 @@ def flow(ctrl, t, x):
     return dx, out
 
 
-def random_states(rng, count):
-    for _ in range(count):
-        n = rng.normal(size=3)
-        n /= np.linalg.norm(n)
-        w3 = rng.normal(size=3) * rng.choice([0.3, 3.0])
-        w3 -= n * (n @ w3)
-        scale = rng.choice([0.5, 5.0, 50.0])
-        yield rng.uniform(0, 10), np.concatenate([rng.normal(size=3) * scale, rng.normal(size=3) * scale, n, w3])
-
-
 @pytest.mark.parametrize("ctrl", list(controllers()))
 def test_lyapunov_derivative_and_omega_d_dot_along_flow(ctrl):
     rng = np.random.default_rng(11)
     checked = 0
-    for t, x in random_states(rng, 150):
+    for t, x in packed_states(rng, 150, SCALES):
         dx, out = flow(ctrl, t, x)
         if out.xi > 1.95:  # too close to the one singular attitude for a finite-difference check
             continue
@@ -65,7 +56,7 @@ def test_lyapunov_derivative_and_omega_d_dot_along_flow(ctrl):
 @pytest.mark.parametrize("ctrl", list(controllers()))
 def test_thrust_bounded_by_design(ctrl):
     rng = np.random.default_rng(5)
-    for t, x in random_states(rng, 300):
+    for t, x in packed_states(rng, 300, SCALES):
         x[:6] *= rng.choice([1.0, 1e2, 1e4 / 50])
         g, _, _ = reference(t)
         _, out = flow(ctrl, t, x)

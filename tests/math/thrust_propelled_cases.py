@@ -30,3 +30,22 @@ def tilted_path(t):
     jerk = np.array([0.8 * w1**3 * math.sin(w1 * t), -0.5 * w2**3 * math.cos(w2 * t), -0.3 * w1**3 * math.cos(w1 * t)])
     snap = np.array([0.8 * w1**4 * math.cos(w1 * t), 0.5 * w2**4 * math.sin(w2 * t), 0.3 * w1**4 * math.sin(w1 * t)])
     return vel, acc + [0.0, 0.0, G], jerk, snap, acc
+
+
+def random_states(rng, count, scales, velocity_scales=None):
+    """(t, p, v, n, ω3): unit n, ω3 ⊥ n, position errors of the sizes ``scales`` and velocity errors of
+    ``velocity_scales`` (default: the position's)."""
+    for _ in range(count):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        w3 = rng.normal(size=3) * rng.choice([0.3, 3.0])
+        w3 -= n * (n @ w3)
+        p_scale = rng.choice(scales)
+        v_scale = rng.choice(velocity_scales) if velocity_scales is not None else p_scale
+        yield rng.uniform(0, 10), rng.normal(size=3) * p_scale, rng.normal(size=3) * v_scale, n, w3
+
+
+def packed_states(rng, count, scales, velocity_scales=None):
+    """The same as (t, x) with x = (p, v, n, ω3) in one array."""
+    for t, p, v, n, w3 in random_states(rng, count, scales, velocity_scales):
+        yield t, np.concatenate([p, v, n, w3])
