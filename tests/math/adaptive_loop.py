@@ -12,7 +12,7 @@ its nominal thrust m a / k_T and ϑ̂ stays at the nominal value.
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from continuous_loop import skew
+from rigid_body import angular_acceleration, matrix, rotation_rate
 
 FREE, LOWER, UPPER = 0, -1, 1
 
@@ -44,30 +44,31 @@ def simulate(controller, reference, offset, R0, t_end, plant_mass, plant_k_T, ad
     that much (a vehicle drifting away; the trajectory then ends there and ``escaped`` is the time).
     """
     vehicle = controller.vehicle
-    J = np.array(vehicle.inertia)  # the plant's inertia is the controller's: only m and k_T differ
-    J_inv = np.linalg.inv(J)
-    e3g = np.array([0.0, 0.0, vehicle.gravity])
+    # the plant's inertia is the controller's: only m and k_T differ
+    J = matrix(vehicle.inertia)
+    J_inv = matrix(np.linalg.inv(np.array(vehicle.inertia)))
+    scale, gravity = plant_k_T / plant_mass, vehicle.gravity
     estimator = controller.new_estimator() if adaptive else None
     gain = estimator.gain if adaptive else 0.0
     lower = estimator.lower if adaptive else -np.inf
     upper = estimator.upper if adaptive else np.inf
 
     def command(t, x):
-        return controller.compute(x[:3], x[3:6], tuple(x[6:15]), tuple(x[15:18]), reference.sample(t),
-                                  thrust_scale=x[18] if adaptive else None)
+        s = x.tolist()
+        return controller.compute(tuple(s[:3]), tuple(s[3:6]), tuple(s[6:15]), tuple(s[15:18]), reference.sample(t),
+                                  thrust_scale=s[18] if adaptive else None)
 
     def rate(t, x):
         c = command(t, x)
         return c, (-gain * c.a * c.phi if adaptive else 0.0)
 
     def rhs(t, x, mode):
-        R = x[6:15].reshape(3, 3)
-        w = x[15:18]
+        s = x.tolist()
+        R, w = s[6:15], s[15:18]
         c, r = rate(t, x)
-        acc = plant_k_T * c.thrust * R[:, 2] / plant_mass - e3g
-        w_dot = J_inv @ (-np.cross(w, J @ w) + np.array(c.torque))
-        return np.concatenate([x[3:6], acc, (R @ skew(w)).ravel(), w_dot, [0.0 if mode else r],
-                               [c.lyapunov_decrease]])
+        a = scale * c.thrust
+        return np.array(s[3:6] + [a * R[2], a * R[5], a * R[8] - gravity] + rotation_rate(R, w)
+                        + angular_acceleration(J, J_inv, w, c.torque) + [0.0 if mode else r, c.lyapunov_decrease])
 
     limit = np.linalg.norm(offset) + (escape or 0.0)
 
@@ -136,26 +137,29 @@ def simulate_sampled(controller, reference, offset, R0, t_end, plant_mass, plant
     Returns (t, estimates, commands, states) at the sampling instants.
     """
     vehicle = controller.vehicle
-    J = np.array(vehicle.inertia)
-    J_inv = np.linalg.inv(J)
-    e3g = np.array([0.0, 0.0, vehicle.gravity])
+    J = matrix(vehicle.inertia)
+    J_inv = matrix(np.linalg.inv(np.array(vehicle.inertia)))
+    scale, gravity = plant_k_T / plant_mass, vehicle.gravity
     estimator = controller.new_estimator()
     start = reference.sample(0.0)
     x = np.concatenate([np.add(start.position, offset), start.velocity, np.asarray(R0).ravel(), omega0])
 
     def plant(x, thrust, torque):
-        R = x[6:15].reshape(3, 3)
-        w = x[15:18]
-        acc = plant_k_T * thrust * R[:, 2] / plant_mass - e3g
-        w_dot = J_inv @ (-np.cross(w, J @ w) + torque)
-        return np.concatenate([x[3:6], acc, (R @ skew(w)).ravel(), w_dot])
+        R, w = x[6:15], x[15:18]
+        a = scale * thrust
+        return x[3:6] + [a * R[2], a * R[5], a * R[8] - gravity] + rotation_rate(R, w) + angular_acceleration(
+            J, J_inv, w, torque)
+
+    def moved(x, k, h):
+        return [xi + h * ki for xi, ki in zip(x, k)]
 
     steps = int(round(t_end / step))
     times, estimates, commands, states = [], [], [], []
     dt = step / substeps
     for k in range(steps + 1):
         t = k * step
-        c = controller.compute(x[:3], x[3:6], tuple(x[6:15]), tuple(x[15:18]), reference.sample(t),
+        s = x.tolist()
+        c = controller.compute(tuple(s[:3]), tuple(s[3:6]), tuple(s[6:15]), tuple(s[15:18]), reference.sample(t),
                                thrust_scale=estimator.estimate)
         times.append(t)
         estimates.append(estimator.estimate)
@@ -164,13 +168,13 @@ def simulate_sampled(controller, reference, offset, R0, t_end, plant_mass, plant
         if k == steps:
             break
         estimator.advance(step, c)
-        torque = np.array(c.torque)
         for _ in range(substeps):
-            k1 = plant(x, c.thrust, torque)
-            k2 = plant(x + 0.5 * dt * k1, c.thrust, torque)
-            k3 = plant(x + 0.5 * dt * k2, c.thrust, torque)
-            k4 = plant(x + dt * k3, c.thrust, torque)
-            x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            k1 = plant(s, c.thrust, c.torque)
+            k2 = plant(moved(s, k1, 0.5 * dt), c.thrust, c.torque)
+            k3 = plant(moved(s, k2, 0.5 * dt), c.thrust, c.torque)
+            k4 = plant(moved(s, k3, dt), c.thrust, c.torque)
+            s = [xi + dt / 6.0 * (a + 2 * b + 2 * c3 + d) for xi, a, b, c3, d in zip(s, k1, k2, k3, k4)]
+        x = np.array(s)
         # keep R a rotation (RK4 drifts off SO(3) slowly)
         u, _, vt = np.linalg.svd(x[6:15].reshape(3, 3))
         x[6:15] = (u @ vt).ravel()

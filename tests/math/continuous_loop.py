@@ -12,6 +12,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from fmu_controller.quadrotor import QuadrotorController
+from rigid_body import angular_acceleration, matrix, rotation_rate
 
 # A ~1 kg quadrotor with small products of inertia, so that the full J is exercised.
 INERTIA = ((0.0082, 0.0001, -0.0002), (0.0001, 0.0084, 0.0003), (-0.0002, 0.0003, 0.0145))
@@ -53,23 +54,28 @@ def simulate(controller: QuadrotorController, reference, offset, R0, t_end, samp
     ``drag``: body-frame linear drag coefficients of the plant (N s/m), None for none.
     """
     vehicle = controller.vehicle
-    D = None if drag is None else np.diag(drag) / vehicle.mass
-    J = np.array(vehicle.inertia)
-    J_inv = np.linalg.inv(J)
-    e3g = np.array([0.0, 0.0, vehicle.gravity])
+    D = None if drag is None else [d / vehicle.mass for d in drag]
+    J = matrix(vehicle.inertia)
+    J_inv = matrix(np.linalg.inv(np.array(vehicle.inertia)))
+    scale = vehicle.k_T / vehicle.mass
+    gravity = vehicle.gravity
 
     def command(t, x):
-        return controller.compute(x[:3], x[3:6], tuple(x[6:15]), tuple(x[15:18]), reference.sample(t))
+        s = x.tolist()
+        return controller.compute(tuple(s[:3]), tuple(s[3:6]), tuple(s[6:15]), tuple(s[15:18]), reference.sample(t))
 
     def rhs(t, x):
-        R = x[6:15].reshape(3, 3)
-        w = x[15:18]
-        c = command(t, x)
-        acc = vehicle.k_T * c.thrust * R[:, 2] / vehicle.mass - e3g
-        if D is not None:
-            acc -= R @ D @ R.T @ x[3:6]
-        w_dot = J_inv @ (-np.cross(w, J @ w) + np.array(c.torque))
-        return np.concatenate([x[3:6], acc, (R @ skew(w)).ravel(), w_dot, [c.lyapunov_decrease]])
+        s = x.tolist()
+        R, w = s[6:15], s[15:18]
+        c = controller.compute(tuple(s[:3]), tuple(s[3:6]), tuple(R), tuple(w), reference.sample(t))
+        a = scale * c.thrust
+        acc = [a * R[2], a * R[5], a * R[8] - gravity]
+        if D is not None:  # - R diag(drag) Rᵀ v / m
+            v0, v1, v2 = s[3:6]
+            body = [D[j] * (R[j] * v0 + R[3 + j] * v1 + R[6 + j] * v2) for j in range(3)]
+            acc = [acc[i] - (R[3 * i] * body[0] + R[3 * i + 1] * body[1] + R[3 * i + 2] * body[2]) for i in range(3)]
+        return np.array(s[3:6] + acc + rotation_rate(R, w) + angular_acceleration(J, J_inv, w, c.torque)
+                        + [c.lyapunov_decrease])
 
     start = reference.sample(0.0)
     x0 = np.concatenate([np.add(start.position, offset), start.velocity, np.asarray(R0).ravel(), omega0, [0.0]])

@@ -13,7 +13,7 @@ reports whether they did.
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from continuous_loop import skew
+from rigid_body import angular_acceleration, matrix, rotation_rate
 
 # state layout after the 18 rigid-body entries
 VHAT, DRAW, DLAG, DFILT, CRAW, CLAG, CFILT, THETA, INT_W, INT_PSI, INT_OBS = (
@@ -58,36 +58,41 @@ def simulate(configured, offset, R0, t_end, force=(0.0, 0.0, 0.0), drag=0.0, mas
     vehicle = controller.vehicle
     m, k_T, g = vehicle.mass, vehicle.k_T, vehicle.gravity
     m_t = mass_ratio * m
-    J = np.array(vehicle.inertia)
-    J_inv = np.linalg.inv(J)
+    J = matrix(vehicle.inertia)
+    J_inv = matrix(np.linalg.inv(np.array(vehicle.inertia)))
     F = np.asarray(force, dtype=float)
+    F0, F1, F2 = (float(f) for f in force)
     drives_thrust = estimator.drives_thrust
 
     def command(t, x):
-        _load(estimator, thrust, x)
-        return controller.compute(x[:3], x[3:6], tuple(x[6:15]), tuple(x[15:18]), reference.sample(t),
-                                  x[THETA] if thrust is not None else None, estimator.sample(), psi=True)
+        s = x.tolist()
+        _load(estimator, thrust, s)
+        return controller.compute(tuple(s[:3]), tuple(s[3:6]), tuple(s[6:15]), tuple(s[15:18]), reference.sample(t),
+                                  s[THETA] if thrust is not None else None, estimator.sample(), psi=True)
 
     def rhs(t, x):
+        s = x.tolist()
         c = command(t, x)
-        R = x[6:15].reshape(3, 3)
-        w = x[15:18]
-        vq = x[3:6]
-        acc = k_T * c.thrust * R[:, 2] / m_t - np.array([0.0, 0.0, g]) + (F - drag * vq) / m_t
+        R, w, vq = s[6:15], s[15:18], s[3:6]
+        a = k_T * c.thrust / m_t
+        acc = [a * R[2] + (F0 - drag * vq[0]) / m_t, a * R[5] + (F1 - drag * vq[1]) / m_t,
+               a * R[8] - g + (F2 - drag * vq[2]) / m_t]
         # the acceleration the command believed: a n - g e3 + d̂_f/m - (δ + δ̂_f/m) v_Q
         sample = estimator.sample()
-        f_hat = np.array(sample.force) if sample.force is not None else np.zeros(3)
-        believed = c.a * R[:, 2] - np.array([0.0, 0.0, g]) + f_hat - (controller.drag + sample.drag) * vq
-        error = acc - believed
-        rates = estimator.rates(c, tuple(vq), x[THETA] if drives_thrust else None)
+        f_hat = sample.force if sample.force is not None else (0.0, 0.0, 0.0)
+        delta = controller.drag + sample.drag
+        believed = [c.a * R[2 + 3 * i] - (g if i == 2 else 0.0) + f_hat[i] - delta * vq[i] for i in range(3)]
+        error = [acc[i] - believed[i] for i in range(3)]
+        rates = estimator.rates(c, tuple(vq), s[THETA] if drives_thrust else None)
         v_rate, d_rate, c_rate, d_lag_rate, d_filt_rate, c_lag_rate, c_filt_rate, theta_rate = rates
         if thrust is not None and not drives_thrust:  # section 6's law: ϑ̂' = -γ_ϑ a Φ (inside its interval)
             theta_rate = -thrust.gain * c.a * c.phi
-        e = vq - x[VHAT]
-        w_dot = J_inv @ (-np.cross(w, J @ w) + np.array(c.torque))
-        return np.concatenate([vq, acc, (R @ skew(w)).ravel(), w_dot, v_rate, d_rate, d_lag_rate, d_filt_rate,
-                               [c_rate, c_lag_rate, c_filt_rate, theta_rate, c.lyapunov_decrease,
-                                float(np.dot(c.psi, error)), estimator.observer_gain * float(e @ e)]])
+        e = [vq[i] - s[VHAT][i] for i in range(3)]
+        psi_error = c.psi[0] * error[0] + c.psi[1] * error[1] + c.psi[2] * error[2]
+        return np.array(vq + acc + rotation_rate(R, w) + angular_acceleration(J, J_inv, w, c.torque) + list(v_rate)
+                        + list(d_rate) + list(d_lag_rate) + list(d_filt_rate)
+                        + [c_rate, c_lag_rate, c_filt_rate, theta_rate, c.lyapunov_decrease, psi_error,
+                           estimator.observer_gain * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2])])
 
     start = reference.sample(0.0)
     x0 = np.zeros(SIZE)
