@@ -97,11 +97,9 @@ def _wine():
     return None
 
 
-# Six minutes on a fresh machine (ziglang builds the MinGW runtime, wine makes its prefix): run on request,
-# QUADFMU_TEST_WINE=1, as before a release.
+# Six minutes on a fresh machine (ziglang builds the MinGW runtime, wine makes its prefix): -m release.
 @pytest.mark.slow
-@pytest.mark.skipif(os.environ.get("QUADFMU_TEST_WINE") != "1", reason="set QUADFMU_TEST_WINE=1 to run the "
-                    "Windows binary under wine64 (minutes on a fresh machine)")
+@pytest.mark.release
 def test_the_win64_binary_runs_under_wine(cross_compiled_fmus, python_controller, toolchain, tmp_path):
     """The zig-built DLL, loaded by the zig-built host under wine64, gives the pythonfmu controller's outputs."""
     wine = _wine()
@@ -136,7 +134,9 @@ def _mach_o_architectures(data: bytes) -> list[int]:
     return [struct.unpack("<i", data[4:8])[0]]
 
 
+# Four minutes on a fresh machine (ziglang builds the C runtimes of four targets): -m release.
 @pytest.mark.slow
+@pytest.mark.release
 def test_the_cross_compiled_binaries_are_there(cross_compiled_fmus):
     x86_64, arm64 = 0x01000007, 0x0100000C
     with zipfile.ZipFile(cross_compiled_fmus[2].path) as archive:
