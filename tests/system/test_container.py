@@ -19,8 +19,10 @@ pytestmark = pytest.mark.slow
 
 
 H = 0.001
-STOP = 20.0
-N_STEPS = 20_000
+# The default experiment of this test's container: long enough to end on the reference from 3 m off and tilted
+# by 120 degrees (0.68 mm off at 12 s, 4.7 mm at 10 s), shorter than the 20 s the built container defaults to.
+STOP = 12.0
+N_STEPS = 12_000
 XYZ = (1, 2, 3)
 POSITION = [f"position[{k}]" for k in XYZ]
 # 3 m from the figure-eight's start point and tilted by 120 degrees about x
@@ -58,7 +60,8 @@ def master_loop(controller_fmu, plant_fmu, n_steps, order, overrides=None):
 
 @pytest.fixture(scope="module")
 def closed_loop_fmu(controller_fmu, plant_fmu, tmp_path_factory):
-    return build_closed_loop_fmu(controller_fmu, plant_fmu, tmp_path_factory.mktemp("container"), PARAMETERS)
+    return build_closed_loop_fmu(controller_fmu, plant_fmu, tmp_path_factory.mktemp("container"), PARAMETERS,
+                                stop_time=STOP)
 
 
 @pytest.fixture(scope="module")
@@ -138,8 +141,8 @@ def test_fmpy_simulate_default_communication_step(closed_loop_fmu, jacobi_positi
     result = fmpy_cli("simulate", closed_loop_fmu, "--step-size", H, "--output-file", out, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
     time, positions, _ = read_csv(out)
-    assert len(time) == 626 and time[-1] == STOP
-    np.testing.assert_allclose(np.diff(time), 0.032, rtol=0, atol=1e-12)
+    assert len(time) == 751 and time[-1] == STOP  # 0.001 s doubled four times: 750 intervals
+    np.testing.assert_allclose(np.diff(time), 0.016, rtol=0, atol=1e-12)
     rows = np.rint(time / H).astype(int)
     assert np.max(np.abs(positions - jacobi_positions[rows])) < 1e-9
 
