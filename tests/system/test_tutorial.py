@@ -11,6 +11,7 @@ import csv
 import os
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -83,10 +84,13 @@ def test_task(task, fmu_dir, tmp_path):
         assert s in run.stdout, (s, run.stdout[-4000:])
     for name in files:
         assert (tmp_path / name).stat().st_size > 0, name
-    if task == 6:  # without adaptation 6 of 15 end within 0.5 m, with it all 15
+    if task == 6:  # without adaptation 6 of 15 end within 0.5 m (median 0.72 m), with it all 15 (median 1.4 cm)
         rows = list(csv.DictReader((tmp_path / "examples/tutorial/sweep.csv").open()))
         success = {case: sum(r["success"] == "True" for r in rows if r["adaptation"] == case) for case in ("off", "on")}
         assert success == {"off": 6, "on": 15}
+        median = {case: statistics.median(float(r["final_position_error"]) for r in rows if r["adaptation"] == case)
+                  for case in ("off", "on")}
+        assert f"{median['off']:.2f} {median['on'] * 100:.1f}" == "0.72 1.4", median
     if task == 7:
         difference = float(re.search(r"quadfmu simulate: (\S+) m", run.stdout).group(1))
         assert difference < 1e-9
