@@ -21,7 +21,7 @@ from quadfmu.system import read_system
 pytestmark = pytest.mark.slow
 
 H = 0.001
-N_STEPS = 20_000
+N_STEPS = 5_000  # 5 s: long enough for the ordering to show (the sequential loop is centimetres off by then)
 STOP = N_STEPS * H + H / 2  # ecos sums its time and stops before a step past the stop time
 XYZ = (1, 2, 3)
 POSITION = [f"position[{k}]" for k in XYZ]
@@ -50,10 +50,18 @@ def system_ssp(controller_fmu, plant_fmu, folder):
     return ssp, read_system(ssp).parameter_sets["quadrotor_1kg"]
 
 
-def master_loop(controller_fmu, plant_fmu, parameters, order):
-    columns = fly(controller_fmu, plant_fmu, vehicle_parameters() | parameters, N_STEPS, h=H, order=order,
-                  record=["controller.thrust"] + [f"plant.{n}" for n in POSITION])
-    return position_columns(columns), columns["controller.thrust"]
+@pytest.fixture(scope="module")
+def master(guarded_fmu_dir, tmp_path_factory):
+    """order -> (positions, thrust) of the master on the system's parameters; the guard changes no number, so
+    one flight of each ordering serves the guarded and the bare FMUs."""
+    controller, plant = guarded_fmu_dir / "QuadrotorController.fmu", guarded_fmu_dir / "QuadrotorPlant.fmu"
+    _, parameters = system_ssp(controller, plant, tmp_path_factory.mktemp("master"))
+    out = {}
+    for order in ("jacobi", "sequential"):
+        columns = fly(controller, plant, vehicle_parameters() | parameters, N_STEPS, h=H, order=order,
+                      record=["controller.thrust"] + [f"plant.{n}" for n in POSITION])
+        out[order] = position_columns(columns), columns["controller.thrust"]
+    return out
 
 
 def run_ecos(ecos, ssp, cwd, extra_env):
@@ -64,35 +72,35 @@ def run_ecos(ecos, ssp, cwd, extra_env):
     return result, cwd / f"{ssp.stem}.csv"
 
 
-def check_against_the_master(csv, controller_fmu, plant_fmu, parameters):
+def check_against_the_master(csv, master):
     columns = read_ecos_csv(csv)
     time = columns["time"]
     assert len(time) == N_STEPS + 1 and time[0] == 0.0 and time[-1] == N_STEPS * H
     positions = np.column_stack([columns[f"plant::{n}"] for n in POSITION])
-    jacobi, thrust = master_loop(controller_fmu, plant_fmu, parameters, "jacobi")
+    jacobi, thrust = master["jacobi"]
     assert np.max(np.abs(positions - jacobi)) <= CSV_RESOLUTION + 1e-9
     # in fact every value is the fmpy loop's, printed the same way
     assert np.array_equal(positions, np.vectorize(lambda x: float(f"{x:f}"))(jacobi))
     assert np.max(np.abs(columns["controller::thrust"] - thrust)) <= CSV_RESOLUTION + 1e-9
-    sequential, _ = master_loop(controller_fmu, plant_fmu, parameters, "sequential")
+    sequential, _ = master["sequential"]
     assert np.max(np.abs(positions - sequential)) > 1e-5  # not the ordering without the command delay
     return np.max(np.abs(positions - jacobi))
 
 
-def test_ecos_flies_the_guarded_fmus_without_a_preload(ecos, guarded_fmu_dir, tmp_path):
+def test_ecos_flies_the_guarded_fmus_without_a_preload(ecos, guarded_fmu_dir, master, tmp_path):
     controller, plant = guarded_fmu_dir / "QuadrotorController.fmu", guarded_fmu_dir / "QuadrotorPlant.fmu"
-    ssp, parameters = system_ssp(controller, plant, tmp_path / "ssp")
+    ssp, _ = system_ssp(controller, plant, tmp_path / "ssp")
     result, csv = run_ecos(ecos, ssp, tmp_path, native_host_environment())
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    check_against_the_master(csv, controller, plant, parameters)
+    check_against_the_master(csv, master)
 
 
-def test_ecos_with_libpython_preloaded_flies_the_bare_fmus(ecos, unguarded_fmu_dir, tmp_path):
+def test_ecos_with_libpython_preloaded_flies_the_bare_fmus(ecos, unguarded_fmu_dir, master, tmp_path):
     controller, plant = unguarded_fmu_dir / "QuadrotorController.fmu", unguarded_fmu_dir / "QuadrotorPlant.fmu"
-    ssp, parameters = system_ssp(controller, plant, tmp_path / "ssp")
+    ssp, _ = system_ssp(controller, plant, tmp_path / "ssp")
     result, csv = run_ecos(ecos, ssp, tmp_path, native_host_environment(preload=True))
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    check_against_the_master(csv, controller, plant, parameters)
+    check_against_the_master(csv, master)
 
 
 def test_ecos_cannot_load_the_bare_fmus_without_the_preload(ecos, unguarded_fmu_dir, tmp_path):
