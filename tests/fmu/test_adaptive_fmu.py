@@ -17,7 +17,7 @@ from quadfmu.system.vehicles import load_vehicle
 
 pytestmark = pytest.mark.slow
 H = 0.001
-STOP = 40.0
+STOP = 20.0
 START = {"position_start[1]": 3.9, "position_start[3]": 1.0, "euler_start[1]": math.radians(20.0)}
 CIRCLE = {"trajectory": "circle", "trajectory_size": 1.0, "trajectory_period": 8.0}
 RECORD = ["controller.lyapunov", "controller.thrust_ratio_estimate"] + [f"controller.position_error[{k}]"

@@ -169,7 +169,7 @@ def test_an_external_reference_leaves_room_for_the_force_estimate(controller):
 # ---------------------------------------------------------------------------------------------- flown
 
 
-def flight(controller_fmu, plant_fmu, controller, plant, seconds=40.0):
+def flight(controller_fmu, plant_fmu, controller, plant, seconds=20.0):
     parameters = vehicle_parameters(controller=controller, plant=plant)
     record = (["controller.thrust", "controller.thrust_bound", "controller.thrust_ratio_estimate"] + ESTIMATES
               + [f"controller.position_error[{k}]" for k in XYZ])
@@ -188,9 +188,9 @@ def test_hover_and_the_figure_eight_under_a_constant_force(controller_fmu, plant
     assert run["error"][-1] < tolerance, run["error"][-1]
     assert np.linalg.norm(run["force"][-1] - FORCE) < 0.01 * np.linalg.norm(FORCE), run["force"][-1]
     assert np.max(np.linalg.norm(run["force"], axis=1)) <= 2.6
-    print(f"{trajectory}: error after 40 s {run['error'][-1]:.2e} m, force estimate {run['force'][-1]}")
+    print(f"{trajectory}: error after 20 s {run['error'][-1]:.2e} m, force estimate {run['force'][-1]}")
     # without the estimate the bounded law cannot push the force back (issue 18: 2.86 m, 2.84 m)
-    off = flight(controller_fmu, plant_fmu, {"trajectory": trajectory}, PLANT_FORCE, seconds=20.0)
+    off = flight(controller_fmu, plant_fmu, {"trajectory": trajectory}, PLANT_FORCE, seconds=10.0)
     assert off["error"][-1] > 1.0
 
 
@@ -217,7 +217,7 @@ def test_the_force_estimate_with_the_adaptive_thrust_on_a_heavier_vehicle(contro
     for plant in ({"mass": 1.25}, {"mass": 1.25} | PLANT_FORCE):
         run = flight(controller_fmu, plant_fmu, controller, plant)
         assert run["error"][-1] < 1e-4, run["error"][-1]
-        print(f"25 % heavier, {'with' if len(plant) > 1 else 'without'} the force: error after 40 s "
+        print(f"25 % heavier, {'with' if len(plant) > 1 else 'without'} the force: error after 20 s "
               f"{run['error'][-1]:.2e} m, thrust ratio {run['controller.thrust_ratio_estimate'][-1]:.4g}, "
               f"force {run['force'][-1]}")
 

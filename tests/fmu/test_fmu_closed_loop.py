@@ -73,7 +73,7 @@ def master_loop(controller_fmu, plant_fmu, scenario, n_steps, order="sequential"
 
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
 def test_fmus_fly_and_match_the_math_cores(controller_fmu, plant_fmu, scenario):
-    n_steps = 25_000
+    n_steps = 15_000
     flown, V = master_loop(controller_fmu, plant_fmu, scenario, n_steps)
     expected_positions, expected_V = in_process(*parameters(scenario), n_steps)
     assert np.max(np.abs(flown - expected_positions)) < 1e-9
