@@ -10,7 +10,9 @@ from quadfmu.export import build_all
 pytestmark = pytest.mark.slow
 
 
-@pytest.mark.parametrize("umask", [0o022, 0o002])
+# One build (about 12 s): 0o027 keeps the group's read bit and takes its write bit, and leaves others nothing,
+# so a mode written as a constant (0o644, 0o664, 0o600) fails as well as one that ignores the umask.
+@pytest.mark.parametrize("umask", [0o027])
 def test_build_outputs_respect_the_umask(tmp_path, umask):
     previous = os.umask(umask)
     try:

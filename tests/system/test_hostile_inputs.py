@@ -144,8 +144,9 @@ def test_a_disk_that_fills_names_the_file_and_leaves_no_partial_result(system_ss
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # an over-large write fails with EFBIG instead of a signal
         resource.setrlimit(resource.RLIMIT_FSIZE, (4_000_000, 4_000_000))  # room for the unpacked FMUs
 
-    run = quadfmu("simulate", "--ssp", str(system_ssp), "--stop-time", "40", "--no-plot", "--output", "r.csv",
-                  cwd=tmp_path, preexec_fn=small_files)
+    # 6,001 rows of about 1.2 kB: more than the 4 MB allowed
+    run = quadfmu("simulate", "--ssp", str(system_ssp), "--stop-time", "6", "--output-interval", "0.001", "--no-plot",
+                  "--output", "r.csv", cwd=tmp_path, preexec_fn=small_files)
     one_line(run, "cannot write r.csv: File too large")
     assert not any(tmp_path.glob("*r.csv*"))
 

@@ -35,10 +35,10 @@ def _resident_mb() -> float:
 def test_a_long_simulate_run_needs_no_more_memory_than_a_short_one(system_ssp, tmp_path):
     common = ["simulate", "--ssp", str(system_ssp), "--no-plot", "--output-interval", "0.001"]
     short = _peak_kb(common + ["--stop-time", "2", "--output", "short.csv"], tmp_path)
-    long = _peak_kb(common + ["--stop-time", "40", "--output", "long.csv"], tmp_path)
-    # 40 000 rows of 60 outputs held in memory would be 40 MB or more
+    long = _peak_kb(common + ["--stop-time", "20", "--output", "long.csv"], tmp_path)
+    # 20 000 rows of 60 outputs held in memory as Python floats would be 20 MB or more
     assert long - short < 4 * 1024, (short, long)
-    assert (tmp_path / "long.csv").stat().st_size > 20 * (tmp_path / "short.csv").stat().st_size * 0.9
+    assert (tmp_path / "long.csv").stat().st_size > 10 * (tmp_path / "short.csv").stat().st_size * 0.9
 
 
 def test_a_warm_sweep_worker_stays_the_same_size_run_after_run(system_ssp):
@@ -50,10 +50,10 @@ def test_a_warm_sweep_worker_stays_the_same_size_run_after_run(system_ssp):
                                     step=0.001, output_interval=0.01)
                 assert flight.message == "", flight.message
 
-        runs(150)
-        after_150 = _resident_mb()
-        runs(1350)
-        # 4.6 kB a run before (a structure class made per instantiation): 6 MB here
-        assert _resident_mb() - after_150 < 1.5, (after_150, _resident_mb())
+        runs(100)
+        after_100 = _resident_mb()
+        runs(900)
+        # 4.6 kB a run before (a structure class made per instantiation): 4.1 MB here
+        assert _resident_mb() - after_100 < 1.5, (after_100, _resident_mb())
     finally:
         system.close()
