@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from quadfmu.export import build_all
+from support import shared_build
 
 _FOLDER_MARKERS = {"fmu": "fmu", "system": "system", "native": "native"}
 # Files each of whose tests build an FMU or a library of their own, compile with fmpy, fuzz or fly closed loops:
@@ -34,10 +35,12 @@ def pytest_collection_modifyitems(items):
 
 
 @pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("dist")
-    build_all(out)
-    return out
+def fmu_dir(tmp_path_factory, worker_id):
+    def build(out):
+        build_all(out)
+        return out
+
+    return shared_build(tmp_path_factory, worker_id, "dist", build)
 
 
 @pytest.fixture(scope="session")

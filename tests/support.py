@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import pickle
+import shutil
 
 import numpy as np
 
@@ -46,3 +48,29 @@ def tilted_state(angle=0.4, offset=(0.5, -0.3, 0.8), velocity=(0.2, -0.1, 0.05))
     """The controller's 18 measured inputs: position, velocity, R rolled by ``angle`` (row-major), omega."""
     c, s = math.cos(angle), math.sin(angle)
     return list(offset) + list(velocity) + [1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c] + [0.1, -0.2, 0.3]
+
+
+def shared_build(tmp_path_factory, worker_id: str, name: str, build):
+    """build(folder) once per test session, whatever the number of pytest-xdist workers, and its result.
+
+    Under xdist the first worker to ask builds into a folder beside the workers' own, under a file lock; the
+    others wait and take its (pickled) result. Without xdist, or where there is no fcntl, each process builds.
+    """
+    try:
+        import fcntl
+    except ImportError:  # not POSIX
+        fcntl = None
+    if worker_id == "master" or fcntl is None:
+        return build(tmp_path_factory.mktemp(name))
+    root = tmp_path_factory.getbasetemp().parent / "shared"
+    root.mkdir(exist_ok=True)
+    folder, done = root / name, root / f"{name}.pickle"
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if done.exists():
+            return pickle.loads(done.read_bytes())
+        shutil.rmtree(folder, ignore_errors=True)  # what a build that failed in another worker left
+        folder.mkdir()
+        result = build(folder)
+        done.write_bytes(pickle.dumps(result))
+        return result

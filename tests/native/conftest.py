@@ -8,6 +8,7 @@ import pytest
 
 from quadfmu.export import build_fmu
 from quadfmu.export.native_fmu import build_native_fmu, find_toolchain
+from support import shared_build
 
 
 @pytest.fixture(scope="session")
@@ -19,15 +20,17 @@ def toolchain():
 
 
 @pytest.fixture(scope="session")
-def native_fmu(tmp_path_factory, toolchain):
+def native_fmu(tmp_path_factory, worker_id, toolchain):
     """QuadrotorControllerNative.fmu (FMI 2.0) with the binary for this machine."""
-    return build_native_fmu(tmp_path_factory.mktemp("native2"), fmi_version=2, cross_compile=False, toolchain=toolchain)
+    return shared_build(tmp_path_factory, worker_id, "native2", lambda out: build_native_fmu(
+        out, fmi_version=2, cross_compile=False, toolchain=toolchain))
 
 
 @pytest.fixture(scope="session")
-def native_fmu3(tmp_path_factory, toolchain):
+def native_fmu3(tmp_path_factory, worker_id, toolchain):
     """QuadrotorControllerNative3.fmu (FMI 3.0) with the binary for this machine."""
-    return build_native_fmu(tmp_path_factory.mktemp("native3"), fmi_version=3, cross_compile=False, toolchain=toolchain)
+    return shared_build(tmp_path_factory, worker_id, "native3", lambda out: build_native_fmu(
+        out, fmi_version=3, cross_compile=False, toolchain=toolchain))
 
 
 @pytest.fixture(scope="session")
@@ -41,9 +44,10 @@ def cross_compiled_fmus(tmp_path_factory, toolchain):
 
 
 @pytest.fixture(scope="session")
-def python_controller(tmp_path_factory):
+def python_controller(tmp_path_factory, worker_id):
     """QuadrotorController.fmu, the pythonfmu controller built from the same vehicle data."""
-    return build_fmu("QuadrotorController", tmp_path_factory.mktemp("python_controller"))
+    return shared_build(tmp_path_factory, worker_id, "python_controller",
+                        lambda out: build_fmu("QuadrotorController", out))
 
 
 @pytest.fixture(scope="session")
