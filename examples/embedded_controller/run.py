@@ -15,10 +15,11 @@ fmpy 0.3.32: FMU2Slave.doStep raises FMICallException when the FMU refuses a
 step; instantiate(loggingOn=True) shows its reason. String parameters such
 as reference_source go in before enterInitializationMode.
 
-    python run.py [--dist DIR]     # DIR holds the FMUs (default ./dist, built there if missing)
+    python run.py [--dist DIR] [--json FILE]   # DIR holds the FMUs (default ./dist, built there if missing)
 """
 
 import argparse
+import json
 import shutil
 import subprocess
 import sys
@@ -121,15 +122,24 @@ def quadfmu_simulate(ssp, order="sequential"):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--dist", type=Path, default=Path("dist"), help="folder of the FMUs (default: ./dist)")
-    dist = parser.parse_args().dist
+    parser.add_argument("--json", type=Path, metavar="FILE",
+                        help="also write the comparison to FILE as JSON (the numbers printed, unrounded)")
+    args = parser.parse_args()
+    dist = args.dist
     if not (dist / "QuadrotorSystem.ssp").is_file():
         subprocess.run([sys.executable, "-m", "quadfmu", "build", "--out", str(dist)], check=True)
 
     positions, error = fly(str(dist / "QuadrotorController.fmu"))
     reference, reference_error = quadfmu_simulate(dist / "QuadrotorSystem.ssp")
-    print(f"largest position difference from quadfmu simulate: {np.abs(positions - reference).max():.3g} m "
+    largest = float(np.abs(positions - reference).max())
+    print(f"largest position difference from quadfmu simulate: {largest:.3g} m "
           f"over {len(positions)} communication points")
     print(f"final position error: embedded controller {error!r} m, quadfmu simulate {reference_error!r} m")
+    if args.json:
+        args.json.write_text(json.dumps({"tool": "embedded controller", "points": len(positions),
+                                          "largest_position_difference": largest,
+                                          "final_position_error": error, "master_final_position_error": reference_error,
+                                          "master_order": "sequential"}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -15,10 +15,11 @@ Quirks (fmu-manipulation-toolbox 2.0):
 * the build logs the controller's unconnected inputs (reference.*) as ERROR
   with -no-auto-input and still succeeds: they keep their start values.
 
-    python run.py [--dist DIR]     # writes container/QuadrotorLoop.csv and container/QuadrotorLoop.fmu
+    python run.py [--dist DIR] [--json FILE]   # writes container/QuadrotorLoop.csv and container/QuadrotorLoop.fmu
 """
 
 import argparse
+import json
 import shutil
 import subprocess
 import sys
@@ -50,6 +51,7 @@ def check(fmu):
     print(f"fmutool -check {fmu.name}: exit {done.returncode}: {' '.join(verdict)}")
     if done.returncode != 0:
         sys.exit(f"fmutool -check {fmu.name} failed:\n{done.stdout}{done.stderr}")
+    return {"exit": done.returncode, "verdict": " ".join(verdict)}
 
 
 def build_container(dist, folder):
@@ -88,18 +90,27 @@ def quadfmu_simulate(ssp, order="sequential"):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--dist", type=Path, default=Path("dist"), help="folder of the FMUs (default: ./dist)")
-    dist = parser.parse_args().dist
+    parser.add_argument("--json", type=Path, metavar="FILE",
+                        help="also write the comparison to FILE as JSON (the numbers printed, unrounded)")
+    args = parser.parse_args()
+    dist = args.dist
     if not (dist / "QuadrotorSystem.ssp").is_file():
         subprocess.run([sys.executable, "-m", "quadfmu", "build", "--out", str(dist)], check=True)
 
-    for name in (CONTROLLER, PLANT):
-        check(dist / name)
+    checks = {name: check(dist / name) for name in (CONTROLLER, PLANT)}
     container = build_container(dist, Path("container"))
     positions, error = fly(container)
     reference, reference_error = quadfmu_simulate(dist / "QuadrotorSystem.ssp")
-    print(f"largest position difference from quadfmu simulate: {np.abs(positions - reference).max():.3g} m "
+    largest = float(np.abs(positions - reference).max())
+    print(f"largest position difference from quadfmu simulate: {largest:.3g} m "
           f"over {len(positions)} communication points")
     print(f"final position error: fmucontainer -sequential {error!r} m, quadfmu simulate {reference_error!r} m")
+    if args.json:
+        args.json.write_text(json.dumps({"tool": "fmucontainer -sequential", "points": len(positions),
+                                          "largest_position_difference": largest,
+                                          "final_position_error": error, "master_final_position_error": reference_error,
+                                          "master_order": "sequential",
+                                          "checks": checks}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -20,10 +20,11 @@ Quirks (fmugym 0.2.0, gymnasium 0.29.1):
 * compute_reward is abstract; observations and actions are in the FMU's
   variable order, not the config's; reset() frees and extracts the FMU again.
 
-    python run.py [--dist DIR]
+    python run.py [--dist DIR] [--json FILE]
 """
 
 import argparse
+import json
 import shutil
 import subprocess
 import sys
@@ -116,15 +117,24 @@ def quadfmu_simulate(ssp, order="sequential"):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--dist", type=Path, default=Path("dist"), help="folder of the FMUs (default: ./dist)")
-    dist = parser.parse_args().dist
+    parser.add_argument("--json", type=Path, metavar="FILE",
+                        help="also write the comparison to FILE as JSON (the numbers printed, unrounded)")
+    args = parser.parse_args()
+    dist = args.dist
     if not (dist / "QuadrotorSystem.ssp").is_file():
         subprocess.run([sys.executable, "-m", "quadfmu", "build", "--out", str(dist)], check=True)
 
     positions, error = fly(dist)
     reference, reference_error = quadfmu_simulate(dist / "QuadrotorSystem.ssp")
-    print(f"largest position difference from quadfmu simulate: {np.abs(positions - reference).max():.3g} m "
+    largest = float(np.abs(positions - reference).max())
+    print(f"largest position difference from quadfmu simulate: {largest:.3g} m "
           f"over {len(positions)} communication points")
     print(f"final position error: fmugym {error!r} m, quadfmu simulate {reference_error!r} m")
+    if args.json:
+        args.json.write_text(json.dumps({"tool": "fmugym", "points": len(positions),
+                                          "largest_position_difference": largest,
+                                          "final_position_error": error, "master_final_position_error": reference_error,
+                                          "master_order": "sequential"}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

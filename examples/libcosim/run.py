@@ -18,10 +18,11 @@ Quirks (libcosimpy 0.0.6):
   real_initial_value, integer_initial_value, string_initial_value,
   boolean_initial_value before the first step.
 
-    python run.py [--dist DIR]
+    python run.py [--dist DIR] [--json FILE]
 """
 
 import argparse
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -68,7 +69,10 @@ def quadfmu_simulate(ssp, order="sequential"):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--dist", type=Path, default=Path("dist"), help="folder of the FMUs (default: ./dist)")
-    dist = parser.parse_args().dist
+    parser.add_argument("--json", type=Path, metavar="FILE",
+                        help="also write the comparison to FILE as JSON (the numbers printed, unrounded)")
+    args = parser.parse_args()
+    dist = args.dist
     if not (dist / "QuadrotorSystem.ssp").is_file():
         subprocess.run([sys.executable, "-m", "quadfmu", "build", "--out", str(dist)], check=True)
 
@@ -76,10 +80,17 @@ def main():
     positions, error = fly(ssp)
     reference, reference_error = quadfmu_simulate(ssp, order="jacobi")
     _, sequential_error = quadfmu_simulate(ssp)
+    largest = float(np.abs(positions - reference[1:]).max())
     print(f"largest position difference from quadfmu simulate --order jacobi: "
-          f"{np.abs(positions - reference[1:]).max():.3g} m over {len(positions)} communication points")
+          f"{largest:.3g} m over {len(positions)} communication points")
     print(f"final position error: libcosim {error!r} m, quadfmu simulate {reference_error!r} m (--order jacobi; "
           f"the default --order sequential: {sequential_error!r} m)")
+    if args.json:
+        args.json.write_text(json.dumps({"tool": "libcosim", "points": len(positions),
+                                          "largest_position_difference": largest,
+                                          "final_position_error": error, "master_final_position_error": reference_error,
+                                          "master_order": "jacobi",
+                                          "sequential_final_position_error": sequential_error}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

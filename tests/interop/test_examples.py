@@ -1,10 +1,12 @@
 """Each script of examples/ run as a user runs it, from a folder of its own, on the session's FMUs.
 
 Every script flies the default scenario (figure-eight, the ~1 kg vehicle) for
-10 s at 1 ms with another host and with the project's master, and prints
+10 s at 1 ms with another host and with the project's master, prints
 
     largest position difference from quadfmu simulate: D m over N communication points
     final position error: TOOL X m, quadfmu simulate Y m
+
+and, with --json FILE, writes the same numbers unrounded: the tests read those.
 
 Where the tool steps in the master's order (the controller, then the plant,
 each with the latest outputs) the two runs are the same computation: bit for
@@ -14,7 +16,7 @@ with order="jacobi". Each test is skipped when its tool is not installed
 (pip install -e ".[interop]").
 """
 
-import re
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -24,20 +26,20 @@ import pytest
 pytestmark = [pytest.mark.interop, pytest.mark.slow]
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-FINAL = re.compile(r"^final position error: (.+?) (\S+) m, quadfmu simulate (\S+) m", re.M)
-LARGEST = re.compile(r"^largest position difference from quadfmu simulate[^:]*: (\S+) m over (\d+) communication",
-                     re.M)
 INSTALL = 'pip install -e ".[interop]"'
 
 
 def run_example(name, fmu_dir, cwd):
-    """(tool, X, Y, D, N, stdout) of examples/NAME/run.py --dist FMU_DIR, run in CWD."""
-    done = subprocess.run([sys.executable, str(EXAMPLES / name / "run.py"), "--dist", str(fmu_dir)], cwd=cwd,
-                          capture_output=True, text=True, timeout=600)
+    """(tool, X, Y, D, N, result) of examples/NAME/run.py --dist FMU_DIR --json FILE, run in CWD: the numbers the
+    script wrote to FILE (X its tool's final position error, Y the master's, D the largest difference, N points)."""
+    out = cwd / "result.json"
+    done = subprocess.run([sys.executable, str(EXAMPLES / name / "run.py"), "--dist", str(fmu_dir), "--json", str(out)],
+                          cwd=cwd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
-    (tool, x, y), = FINAL.findall(done.stdout)
-    (largest, points), = LARGEST.findall(done.stdout)
-    return tool, float(x), float(y), float(largest), int(points), done.stdout
+    result = json.loads(out.read_text())
+    result["stdout"] = done.stdout
+    return (result["tool"], result["final_position_error"], result["master_final_position_error"],
+            result["largest_position_difference"], result["points"], result)
 
 
 def test_embedded_controller_with_fmpy_and_a_numpy_vehicle(fmu_dir, tmp_path):
@@ -66,10 +68,10 @@ def test_fmugym_plant_environment_with_the_controller_as_policy(fmu_dir, tmp_pat
 
 def test_fmu_manipulation_toolbox_checks_and_a_sequential_container(fmu_dir, tmp_path):
     pytest.importorskip("fmu_manipulation_toolbox", reason=f"fmu-manipulation-toolbox is not installed ({INSTALL})")
-    tool, x, y, largest, points, out = run_example("fmu_manipulation_toolbox", fmu_dir, tmp_path)
-    for fmu in ("QuadrotorController.fmu", "QuadrotorPlant.fmu"):
-        assert f"fmutool -check {fmu}: exit 0: This FMU seems to be compliant with FMI-2.0. " \
-               "No semantic error against the FMI-2 standard." in out
+    tool, x, y, largest, points, result = run_example("fmu_manipulation_toolbox", fmu_dir, tmp_path)
+    assert result["checks"] == {fmu: {"exit": 0, "verdict": "This FMU seems to be compliant with FMI-2.0. No semantic "
+                                                          "error against the FMI-2 standard."}
+                                for fmu in ("QuadrotorController.fmu", "QuadrotorPlant.fmu")}
     assert (tmp_path / "container" / "QuadrotorLoop.fmu").is_file()
     assert tool == "fmucontainer -sequential" and points == 10_001
     assert largest <= 1e-12 and abs(x - y) <= 1e-12  # measured: 0, bit for bit
@@ -77,9 +79,8 @@ def test_fmu_manipulation_toolbox_checks_and_a_sequential_container(fmu_dir, tmp
 
 def test_libcosim_runs_the_ssp_as_the_jacobi_master(fmu_dir, tmp_path):
     pytest.importorskip("libcosimpy", reason=f"libcosimpy is not installed ({INSTALL})")
-    tool, x, y, largest, points, out = run_example("libcosim", fmu_dir, tmp_path)
-    assert tool == "libcosim" and points == 10_000
-    assert "[debug]" not in out  # the log level set before the FMUs load
+    tool, x, y, largest, points, result = run_example("libcosim", fmu_dir, tmp_path)
+    assert tool == "libcosim" and points == 10_000 and result["master_order"] == "jacobi"
+    assert "[debug]" not in result["stdout"]  # the log level set before the FMUs load
     assert largest < 1e-9 and abs(x - y) < 1e-9  # measured: 2.8e-15 m
-    sequential = float(re.search(r"--order sequential: (\S+) m", out).group(1))
-    assert abs(x - sequential) > 1e-6  # the one-step delay of the Jacobi ordering shows
+    assert abs(x - result["sequential_final_position_error"]) > 1e-6  # the one-step delay of the Jacobi ordering
