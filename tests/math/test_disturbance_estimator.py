@@ -184,25 +184,29 @@ def test_the_observer_lyapunov_function_along_a_plant_it_models():
                         thrust=(0.3, 0.5, 2.0) if with_thrust else None)
         D, c, rho = np.array([0.6, -0.4, 0.3]), 0.25, 1.0 / 1.1
 
-        def plant(t):  # v_Q on a tilted circle, T and n of a vehicle that flies it
+        D0, D1, D2 = D.tolist()
+
+        def plant(t):  # v_Q on a tilted circle, T and n of a vehicle that flies it (floats: a few µs a call)
             w = 1.3
-            vq = np.array([-math.sin(w * t), math.cos(w * t), 0.3 * math.sin(0.7 * t)]) * 1.5
-            acc = np.array([-math.cos(w * t) * w, -math.sin(w * t) * w, 0.3 * 0.7 * math.cos(0.7 * t)]) * 1.5
-            thrust_vector = acc + np.array([0, 0, G]) - D + c * vq  # what ρ T n must be
-            T = np.linalg.norm(thrust_vector) / rho
-            return vq, acc, T, thrust_vector / np.linalg.norm(thrust_vector)
+            vq = (-math.sin(w * t) * 1.5, math.cos(w * t) * 1.5, 0.3 * math.sin(0.7 * t) * 1.5)
+            acc = (-math.cos(w * t) * w * 1.5, -math.sin(w * t) * w * 1.5, 0.3 * 0.7 * math.cos(0.7 * t) * 1.5)
+            thrust_vector = (acc[0] - D0 + c * vq[0], acc[1] - D1 + c * vq[1], acc[2] + G - D2 + c * vq[2])  # ρ T n
+            size = math.sqrt(sum(x * x for x in thrust_vector))
+            return vq, acc, size / rho, tuple(x / size for x in thrust_vector)
 
         def rhs(t, y):
             vq, acc, T, n = plant(t)
-            est.velocity_estimate, est.force_raw, est.drag_raw = tuple(y[:3]), tuple(y[3:6]), y[6]
-            rho_hat = 1.0 / y[7] if with_thrust else rho
-            model = rho_hat * T * n - np.array([0, 0, G]) + (np.array(est.force_raw) - est.drag_raw * vq) / m
-            rates = est.rates(Command(model, thrust=T, direction=n), tuple(vq), y[7] if with_thrust else None)
-            e = vq - y[:3]
-            return np.concatenate([rates[0], rates[1], [rates[2], rates[7], L * e @ e]])
+            s = y.tolist()
+            est.velocity_estimate, est.force_raw, est.drag_raw = tuple(s[:3]), tuple(s[3:6]), s[6]
+            rho_hat = 1.0 / s[7] if with_thrust else rho
+            f, d = est.force_raw, est.drag_raw
+            model = tuple(rho_hat * T * n[i] - (G if i == 2 else 0.0) + (f[i] - d * vq[i]) / m for i in range(3))
+            rates = est.rates(Command(model, thrust=T, direction=n), vq, s[7] if with_thrust else None)
+            e = [vq[i] - s[i] for i in range(3)]
+            return np.array([*rates[0], *rates[1], rates[2], rates[7], L * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2])])
 
         # δ̂ starts inside (at 0 the projection would hold it while the rate points outwards)
-        y0 = np.concatenate([plant(0.0)[0] + [0.03, -0.02, 0.01], [0, 0, 0], [0.5 * m], [1.0], [0.0]])
+        y0 = np.concatenate([np.add(plant(0.0)[0], [0.03, -0.02, 0.01]), [0, 0, 0], [0.5 * m], [1.0], [0.0]])
         t_end = 250.0 if with_thrust else 60.0
         times = np.linspace(0, t_end, 3001)
         sol = solve_ivp(rhs, (0, t_end), y0, method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)

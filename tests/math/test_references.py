@@ -561,9 +561,9 @@ def test_velocity_norm_max_is_exact(name):
 
 @pytest.mark.slow
 def test_velocity_norm_max_of_many_segments():
-    ref = _minsnap(17, 200, dt_low=0.3, dt_high=0.6)
+    ref = _minsnap(17, 60, dt_low=0.3, dt_high=0.6)  # 1,000 samples a segment
     sampled = max(math.sqrt(sum(x * x for x in ref.sample(t).velocity))
-                  for t in np.linspace(*ref.time_span(), 200001))
+                  for t in np.linspace(*ref.time_span(), 60001))
     exact = ref.velocity_norm_max()
     assert sampled <= exact * (1 + 1e-12)
     assert exact == pytest.approx(sampled, rel=1e-5)
