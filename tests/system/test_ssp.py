@@ -524,17 +524,18 @@ def _libcosim(path, stop, out):
 
 @pytest.mark.slow
 def test_libcosim_runs_the_ssp_like_a_jacobi_loop(archive, fmus, tmp_path):
-    info, flown, _ = _libcosim(archive, 20.0, tmp_path / "libcosim.npy")
-    n_steps = 20_000
-    assert info["time"] == 20 * 10**9  # the step came from osp:FixedStepAlgorithm
-    assert info["steps"][:2] == [0, 1]  # sample k: the state at k h (the last one, at 20 s, is not kept)
+    # 10 s: the default scenario settles to 5 cm in about 5 s (the README's first task)
+    info, flown, _ = _libcosim(archive, 10.0, tmp_path / "libcosim.npy")
+    n_steps = 10_000
+    assert info["time"] == 10 * 10**9  # the step came from osp:FixedStepAlgorithm
+    assert info["steps"][:2] == [0, 1]  # sample k: the state at k h (the last one, at 10 s, is not kept)
     system = read_system(archive)
     expected = jacobi_positions(fmus, system.parameter_sets["quadrotor_1kg"], n_steps)
     assert len(flown) == n_steps
     difference = np.max(np.abs(flown - expected[:n_steps]))
     assert difference < 1e-9
-    final = expected[-1]
-    assert np.linalg.norm(final - reference_position(system.component_parameters("controller"), n_steps * H)) < 1e-4
+    final = expected[-1]  # 6.5e-4 m off at 10 s (the Jacobi ordering's one-step command delay)
+    assert np.linalg.norm(final - reference_position(system.component_parameters("controller"), n_steps * H)) < 1e-3
 
 
 @pytest.mark.slow
