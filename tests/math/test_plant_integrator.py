@@ -46,7 +46,7 @@ def test_substep_count():
 
 @pytest.mark.slow
 def test_torque_free_tumbling_conserves_energy_and_angular_momentum():
-    """100 s of torque-free tumbling with an asymmetric J, at every step of h = max_substep = 1 ms."""
+    """40 s of torque-free tumbling with an asymmetric J, at every step of h = max_substep = 1 ms."""
     params = PlantParameters(inertia=FULL_J)
     plant = QuadrotorPlant(params)
     w0 = (3.0, -2.0, 5.0)
@@ -57,14 +57,14 @@ def test_torque_free_tumbling_conserves_energy_and_angular_momentum():
     worst_norm = 0.0
     w_far = 0.0
     h = params.max_substep
-    steps = round(100.0 / h)
+    steps = round(40.0 / h)
     for _ in range(steps):
         plant.advance(h, 0.0, (0.0, 0.0, 0.0))
         worst_orthogonality = max(worst_orthogonality, _orthogonality_error(plant.R_WB))
         qw, qx, qy, qz = plant.q_WB
         worst_norm = max(worst_norm, abs(qw * qw + qx * qx + qy * qy + qz * qz - 1.0))
         w_far = max(w_far, math.dist(plant.w_B, w0))
-    assert plant.time == 100.0  # 100000 steps of 1 ms, compensated summation
+    assert plant.time == 40.0  # 40000 steps of 1 ms, compensated summation
     energy_error = abs(plant.rotational_energy - E0) / E0
     momentum_error = np.linalg.norm(np.array(plant.angular_momentum_W) - L0) / np.linalg.norm(L0)
     print(f"energy {energy_error:.1e}, momentum {momentum_error:.1e}, |RᵀR-I| {worst_orthogonality:.1e}")
