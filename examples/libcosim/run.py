@@ -86,6 +86,7 @@ def main():
     print(f"final position error: libcosim {error!r} m, quadfmu simulate {reference_error!r} m (--order jacobi; "
           f"the default --order sequential: {sequential_error!r} m)")
     if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"tool": "libcosim", "points": len(positions),
                                           "largest_position_difference": largest,
                                           "final_position_error": error, "master_final_position_error": reference_error,

@@ -106,6 +106,7 @@ def main():
           f"over {len(positions)} communication points")
     print(f"final position error: pathsim {error!r} m, quadfmu simulate {reference_error!r} m")
     if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"tool": "pathsim", "points": len(positions),
                                           "largest_position_difference": largest,
                                           "final_position_error": error, "master_final_position_error": reference_error,

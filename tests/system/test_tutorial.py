@@ -8,6 +8,7 @@ the README says it shows, so a change that makes the text wrong fails here.
 """
 
 import csv
+import json
 import os
 import re
 import shutil
@@ -60,8 +61,8 @@ EXPECTED = {
          "outside the certified model (rotor-level actuators (speed limits, motor lag)):"],
         ["results/rotors.png", "results/rotors_known_drag.png"]),
     6: (["30 runs (9 failed)"], ["examples/tutorial/sweep.csv", "examples/tutorial/report.html"]),
-    7: (["largest position difference from quadfmu simulate: "], []),
-    8: (["plot: results/container.png"], ["results/container.csv", "results/container.png"]),
+    7: (["largest position difference from quadfmu simulate: "], ["results/embedded.json"]),
+    8: (["plot: results/container.png"], ["results/container.csv", "results/container.png", "results/libcosim.json"]),
 }
 
 
@@ -91,9 +92,16 @@ def test_task(task, fmu_dir, tmp_path):
         median = {case: statistics.median(float(r["final_position_error"]) for r in rows if r["adaptation"] == case)
                   for case in ("off", "on")}
         assert f"{median['off']:.2f} {median['on'] * 100:.1f}" == "0.72 1.4", median
-    if task == 7:
-        difference = float(re.search(r"quadfmu simulate: (\S+) m", run.stdout).group(1))
-        assert difference < 1e-9
-    if task == 8:
-        difference = float(re.search(r"--order jacobi: (\S+) m", run.stdout).group(1))
-        assert difference < 1e-12
+    if task == 7:  # the script's RK4 on SO(3) by SVD against the plant's RKMK4: the same to round-off
+        result = json.loads((tmp_path / "results/embedded.json").read_text())
+        assert result["tool"] == "embedded controller" and result["points"] == 10_001
+        assert result["largest_position_difference"] < 1e-11
+        assert abs(result["final_position_error"] - result["master_final_position_error"]) < 1e-12
+    if task == 8:  # libcosim steps Jacobi-style: the master with --order jacobi, to round-off (measured 2.8e-15 m)
+        result = json.loads((tmp_path / "results/libcosim.json").read_text())
+        assert result["tool"] == "libcosim" and result["points"] == 10_000 and result["master_order"] == "jacobi"
+        assert "[debug]" not in run.stdout  # the log level set before the FMUs load
+        assert result["largest_position_difference"] < 1e-9
+        assert abs(result["final_position_error"] - result["master_final_position_error"]) < 1e-9
+        # the one-step delay of the Jacobi ordering shows against the default ordering
+        assert abs(result["final_position_error"] - result["sequential_final_position_error"]) > 1e-6
