@@ -38,7 +38,7 @@ from types import MappingProxyType
 from typing import Mapping, NamedTuple
 
 __all__ = ["ATOL", "RTOL", "V_FLOOR", "CertificateMonitor", "Label", "ModelCheck", "Verdict", "certified_model",
-           "model_departures"]
+           "model_departures", "switched_on"]
 
 ATOL = 1e-12  # V is dimensionless; below this, a change is round-off whatever V's size
 RTOL = 1e-9  # relative round-off of V evaluated at the sampled state
@@ -50,7 +50,8 @@ def _differs(a, b) -> bool:
     return abs(float(a) - float(b)) > _RELATIVE_MATCH * max(abs(float(a)), abs(float(b)), 1e-300)
 
 
-def _on(value) -> bool:
+def switched_on(value) -> bool:
+    """A Boolean parameter's value as the SSP, a SPEC or the command line may give it: True, "true" or 1."""
     return value in (True, "true", 1)
 
 
@@ -96,9 +97,9 @@ def certified_model(values: Mapping[str, object], *, controller: str = "controll
     truths: dict = {}
     if str(get(f"{plant}actuator_model", "ideal")) != "ideal":
         out.append("rotor-level actuators (speed limits, motor lag)")
-    if _on(get(f"{plant}thrust_limits")):
+    if switched_on(get(f"{plant}thrust_limits")):
         out.append("thrust limits")
-    if _on(get(f"{plant}torque_limits")):
+    if switched_on(get(f"{plant}torque_limits")):
         out.append("torque limits")
 
     # linear drag: in the model when the controller knows the plant's (its drag[k]), or when what it does not
@@ -110,7 +111,7 @@ def certified_model(values: Mapping[str, object], *, controller: str = "controll
         truths["drag_estimate"] = max(unknown[0], 0.0)
     if any(_differs(d, c) for d, c in zip(drag, known)):
         missing = "drag the controller does not know" if not any(known) else "drag other than the controller's"
-        if not _on(get(f"{controller}adaptive_drag")):
+        if not switched_on(get(f"{controller}adaptive_drag")):
             out.append(missing)
         else:
             largest = float(get(f"{controller}drag_estimate_max", math.inf))
@@ -145,7 +146,7 @@ def certified_model(values: Mapping[str, object], *, controller: str = "controll
         size = math.sqrt(sum(f * f for f in force))
         what = f"a constant force {_triple(force)} N"
         largest = float(get(f"{controller}force_estimate_max", math.inf))
-        if not _on(get(f"{controller}adaptive_force")):
+        if not switched_on(get(f"{controller}adaptive_force")):
             out.append(f"{what} (adaptive_force is off)")
         elif size > largest * (1 + _RELATIVE_MATCH):
             out.append(f"{what}, |f| = {size:.4g} N beyond force_estimate_max = {largest:.4g} N")
@@ -162,11 +163,11 @@ def certified_model(values: Mapping[str, object], *, controller: str = "controll
     delay = float(get(f"{plant}measurement_delay", 0.0))
     if delay > 0.0:
         out.append(f"a measurement delay of {delay:g} s")
-    if _on(get(f"{plant}ground")):
+    if switched_on(get(f"{plant}ground")):
         out.append("a ground plane (contact when the vehicle reaches it)")
 
     # the constants: m/k_T is estimated with the adaptive thrust, within its interval
-    adaptive_thrust = _on(get(f"{controller}adaptive_thrust"))
+    adaptive_thrust = switched_on(get(f"{controller}adaptive_thrust"))
     mismatched = {}
     for name, label in (("mass", "mass"), ("k_T", "thrust gain k_T"), ("gravity", "gravity")):
         a, b = get(f"{plant}{name}"), get(f"{controller}{name}")

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..system.names import XYZ
 from ..errors import QuadfmuError
-from .certificate import V_FLOOR, CertificateMonitor, Verdict, certified_model
+from .certificate import V_FLOOR, CertificateMonitor, Verdict, certified_model, switched_on
 
 __all__ = ["METRIC_NAMES", "SETTLE_TOLERANCE", "MetricsError", "MetricsRecorder", "Summary", "run_metrics",
            "summarize"]
@@ -148,21 +148,21 @@ def run_context(values, controller: str = "controller.", plant: str = "plant.", 
             source = "the rotors"
         except (TypeError, ValueError, ZeroDivisionError):
             pass
-    elif get(f"{plant}thrust_limits") in (True, "true", 1) and get(f"{plant}thrust_max") is not None:
+    elif switched_on(get(f"{plant}thrust_limits")) and get(f"{plant}thrust_max") is not None:
         limit, source = float(get(f"{plant}thrust_max")), f"{plant}thrust_max"
     model = model if model is not None else certified_model(values, controller=controller, plant=plant)
     truths = model.truths
     estimates = []
     c = controller
-    if get(f"{c}adaptive_thrust") in (True, "true", 1):
+    if switched_on(get(f"{c}adaptive_thrust")):
         estimates.append(Estimate(f"{c}thrust_ratio_estimate", "the thrust estimate",
                                   float(get(f"{c}thrust_ratio_min", 0.0)), float(get(f"{c}thrust_ratio_max", math.inf)),
                                   f"{c}thrust_ratio_min", f"{c}thrust_ratio_max", truths.get("thrust_ratio_estimate")))
-    if get(f"{c}adaptive_drag") in (True, "true", 1):
+    if switched_on(get(f"{c}adaptive_drag")):
         estimates.append(Estimate(f"{c}drag_estimate", "the drag estimate", 0.0,
                                   float(get(f"{c}drag_estimate_max", math.inf)), None, f"{c}drag_estimate_max",
                                   truths.get("drag_estimate"), "N s/m"))
-    if get(f"{c}adaptive_force") in (True, "true", 1):
+    if switched_on(get(f"{c}adaptive_force")):
         estimates.append(Estimate(f"{c}force_estimate", "the force estimate", 0.0,
                                   float(get(f"{c}force_estimate_max", math.inf)), None, f"{c}force_estimate_max",
                                   truths.get("force_estimate"), "N",
