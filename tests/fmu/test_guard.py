@@ -87,6 +87,7 @@ def _dynamic_symbols(binary: bytes, tmp_path) -> set[str]:
 
 
 # ---------------------------------------------------------------------------------------------- the build
+@pytest.mark.release  # every build already compiles it under the strict flags at -O2
 @pytest.mark.parametrize("flags", [["-O0"], ["-O1"], ["-O3"], ["-Os"], ["-O1", "-fsanitize=address,undefined"]])
 def test_the_guard_compiles_warning_free_under_the_strict_flags_at_every_level(tmp_path, flags):
     out = guard.compile_guard(tmp_path / "guard.so", _cc(), flags)  # CFLAGS has -Werror: a warning fails

@@ -647,6 +647,7 @@ def _driver_record(kind, numbers, waypoints):
 
 
 @pytest.mark.slow
+@pytest.mark.release  # a build variant of its own
 def test_no_leak_or_bad_access_under_the_sanitizers(tmp_path):
     """Every case of this module's corpora through new / sample / extremes / free in a C program built with
     the address and undefined-behaviour sanitizers: no leak (on failed constructions too), no bad access."""

@@ -126,9 +126,9 @@ def test_fmpy_simulate_runs_the_jacobi_loop(closed_loop_fmu, controller_fmu, pla
     assert len(time) == N_STEPS + 1 and time[-1] == STOP
     np.testing.assert_allclose(time, H * np.arange(N_STEPS + 1), rtol=0, atol=1e-12)
     assert np.max(np.abs(positions - jacobi_positions)) < 1e-9
-    # the ordering is Jacobi, not the loop without the command delay
-    sequential = master_loop(controller_fmu, plant_fmu, N_STEPS, "sequential")[1]
-    assert np.max(np.abs(positions - sequential)) > 1e-5
+    # the ordering is Jacobi, not the loop without the command delay (which shows within the first 2 s)
+    sequential = master_loop(controller_fmu, plant_fmu, 2000, "sequential")[1]
+    assert np.max(np.abs(positions[:2001] - sequential)) > 1e-5
     # from 3 m off, the vehicle ends on the reference
     assert positions[0].tolist() == [3.0, 0.0, 1.0]
     assert np.hypot.reduce([data[f"position_error[{k}]"][-1] for k in XYZ]) < 1e-3

@@ -158,6 +158,7 @@ def _leaks_of(report: str, module: str) -> list[str]:
 
 
 @pytest.mark.slow
+@pytest.mark.release  # a build variant of its own
 @pytest.mark.parametrize("name", CASES)
 def test_the_guard_is_clean_under_address_and_undefined_behaviour_sanitizers(guarded_fmu_dir, fmu_dir, tmp_path,
                                                                              name):

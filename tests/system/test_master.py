@@ -1,7 +1,9 @@
 """The master (the one engine) on the SSP system, and the quadfmu command line."""
 
 import csv
+import os
 import signal
+import stat
 import subprocess
 import sys
 import time
@@ -117,11 +119,20 @@ def test_master_refuses_bad_names_and_steps(extracted):
 
 @pytest.mark.slow
 def test_cli_default_run_builds_simulates_summarizes_and_plots(tmp_path):
-    run = quadfmu(cwd=tmp_path, *["simulate"])
+    """The first command a user runs, in an empty folder, under a umask that is not the usual one: every file it
+    builds or writes is whole (no partial file beside it) and readable as the umask says. 0o027 keeps the
+    group's read bit and takes its write bit, and leaves others nothing, so a mode written as a constant (0o644,
+    0o664, 0o600) fails as well as one that ignores the umask."""
+    umask = 0o027
+    run = subprocess.run([sys.executable, "-m", "quadfmu", "simulate"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300, preexec_fn=lambda: os.umask(umask))
     assert run.returncode == 0, run.stderr
-    for path in ("dist/QuadrotorController.fmu", "dist/QuadrotorPlant.fmu", "dist/QuadrotorSystem.ssp",
-                 "results/simulation.csv", "results/simulation.png"):
-        assert (tmp_path / path).is_file(), path
+    built = ["QuadrotorController.fmu", "QuadrotorPlant.fmu", "QuadrotorSystem.ssp", "QuadrotorClosedLoop.fmu"]
+    native = ["QuadrotorControllerNative.fmu", "QuadrotorControllerNative3.fmu"]  # where a C compiler (or ziglang) is
+    assert sorted(p.name for p in (tmp_path / "dist").iterdir()) in (sorted(built), sorted(built + native))
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["simulation.csv", "simulation.png"]
+    for path in [*(tmp_path / "dist").iterdir(), *(tmp_path / "results").iterdir()]:
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, path.name
     out = run.stdout
     assert "simulated 20 s" in out
     assert "certificate holds: V rose beyond the tolerance 1e-12 + 1e-09 V at none of 20000 steps" in out

@@ -272,12 +272,12 @@ def test_small_sweep_on_a_local_cluster(system_ssp, tmp_path, capsys):
     with pytest.raises(SpecError, match="exists: pass --resume"):
         run_sweep(spec, table, workers=1, progress=False)
 
-    # the report, in both formats
-    for name in ("report.html", "report.md"):
-        assert cli.main(["report", str(table), "--output", str(tmp_path / name), "--worst", "2"]) == 0
+    # the report, in both formats (the worst runs flown again for one of them: the renderers share the figures)
+    for name, worst in (("report.html", "2"), ("report.md", "0")):
+        assert cli.main(["report", str(table), "--output", str(tmp_path / name), "--worst", worst]) == 0
         text = (tmp_path / name).read_text()
-        assert "8 runs, 8 succeeded" in text and "worst" in text
-        for png in ("errors.png", "success.png", "final_error.png", "worst.png"):
+        assert "8 runs, 8 succeeded" in text and ("worst" in text) == (worst != "0")
+        for png in ("errors.png", "success.png", "final_error.png") + (("worst.png",) if worst != "0" else ()):
             assert (tmp_path / f"{Path(name).stem}_files" / png).stat().st_size > 1000, png
 
 
