@@ -24,7 +24,7 @@ def pytest_xdist_auto_num_workers(config):
         return max(1, os.cpu_count() or 1)
 
 
-def pytest_collection_modifyitems(items):
+def pytest_collection_modifyitems(config, items):
     # tests/fmu/* load the FMUs through a host; tests/system/* run the system.
     for item in items:
         folder = Path(str(item.fspath)).parent.name
@@ -32,6 +32,13 @@ def pytest_collection_modifyitems(items):
             item.add_marker(getattr(pytest.mark, _FOLDER_MARKERS[folder]))
         if Path(str(item.fspath)).name in _SLOW_FILES:
             item.add_marker(pytest.mark.slow)
+    # The release checks run only when a -m expression names them (-m release, -m "native and not release"):
+    # not by default, nor under another marker such as -m native or -m slow.
+    if "release" not in (config.getoption("markexpr") or ""):
+        released = [item for item in items if item.get_closest_marker("release")]
+        if released:
+            config.hook.pytest_deselected(items=released)
+            items[:] = [item for item in items if not item.get_closest_marker("release")]
 
 
 @pytest.fixture(scope="session")

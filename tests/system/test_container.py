@@ -13,6 +13,7 @@ from fmpy import read_model_description
 
 from quadfmu.results import load
 from quadfmu.export.container import CONTAINER_NAME, NOT_EXPOSED, build_closed_loop_fmu, exposed_variables
+from quadfmu.system.experiment import DEFAULT_EXPERIMENT
 from support import fly, positions, vehicle_parameters
 
 pytestmark = pytest.mark.slow
@@ -67,6 +68,12 @@ def closed_loop_fmu(controller_fmu, plant_fmu, tmp_path_factory):
 @pytest.fixture(scope="module")
 def jacobi_positions(controller_fmu, plant_fmu):
     return master_loop(controller_fmu, plant_fmu, N_STEPS, "jacobi")[1]
+
+
+def test_the_built_container_defaults_to_the_default_experiment(fmu_dir):
+    experiment = read_model_description(str(fmu_dir / f"{CONTAINER_NAME}.fmu")).defaultExperiment
+    assert (float(experiment.startTime), float(experiment.stopTime), float(experiment.stepSize)) == (
+        DEFAULT_EXPERIMENT.start, DEFAULT_EXPERIMENT.stop, DEFAULT_EXPERIMENT.step) == (0.0, 20.0, H)
 
 
 def test_container_interface(closed_loop_fmu, controller_fmu, plant_fmu):

@@ -303,7 +303,7 @@ def _group_gone(pgid: int, timeout: float = 20.0) -> bool:
 
 @pytest.mark.slow
 def test_resume_after_a_killed_sweep(system_ssp, tmp_path):
-    spec = write_spec(tmp_path / "s.toml", system_ssp, runs=8, stop_time=2.0)
+    spec = write_spec(tmp_path / "s.toml", system_ssp, runs=12, stop_time=2.0)
     table = tmp_path / "sweep.csv"
     process = subprocess.Popen([sys.executable, "-m", "quadfmu", "sweep", str(spec), "--output", str(table),
                                 "--workers", "2", "--no-progress"], cwd=REPO, start_new_session=True,
@@ -316,19 +316,19 @@ def test_resume_after_a_killed_sweep(system_ssp, tmp_path):
         process.stderr.close()
     assert _group_gone(process.pid), "processes of the killed sweep are still running"
     kept = table_rows(table)
-    assert 3 <= len(kept) < 16
+    assert 3 <= len(kept) < 24
     with table.open("a") as f:
-        f.write("15,7,1,option2,1.01")  # a row cut short by the kill
+        f.write("23,11,1,option2,1.01")  # a row cut short by the kill
     result = run_sweep(spec, table, workers=2, resume=True, progress=False)
-    assert result.skipped == len(kept) and result.ran == 16 - len(kept)
+    assert result.skipped == len(kept) and result.ran == 24 - len(kept)
     done = table_rows(table)
-    assert sorted(done) == list(range(16))
-    assert len(table.read_text().splitlines()) == 17
+    assert sorted(done) == list(range(24))
+    assert len(table.read_text().splitlines()) == 25
     assert all(same_row(kept[k], done[k]) for k in kept)
     # nothing left to do
     assert run_sweep(spec, table, resume=True, progress=False).ran == 0
     # another SPEC cannot resume this table
-    other = write_spec(tmp_path / "o.toml", system_ssp, runs=8, stop_time=2.0, seed=99)
+    other = write_spec(tmp_path / "o.toml", system_ssp, runs=12, stop_time=2.0, seed=99)
     copied = tmp_path / "copied" / "k2.csv"  # the table alone, without its .spec.json
     copied.parent.mkdir()
     copied.write_bytes(table.read_bytes())
@@ -340,7 +340,7 @@ def test_resume_after_a_killed_sweep(system_ssp, tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_stops_the_sweep_and_its_workers(system_ssp, tmp_path):
-    spec = write_spec(tmp_path / "s.toml", system_ssp, runs=8, stop_time=2.0)
+    spec = write_spec(tmp_path / "s.toml", system_ssp, runs=12, stop_time=2.0)
     table = tmp_path / "sweep.csv"
     process = subprocess.Popen([sys.executable, "-m", "quadfmu", "sweep", str(spec), "--output", str(table),
                                 "--workers", "2", "--no-progress"], cwd=REPO, start_new_session=True,
@@ -357,7 +357,7 @@ def test_ctrl_c_stops_the_sweep_and_its_workers(system_ssp, tmp_path):
     assert err.strip().splitlines() == ["quadfmu: interrupted; the finished runs are in the table (--resume adds "
                                         "the others)"], err
     assert _group_gone(process.pid)
-    assert 2 <= len(table_rows(table)) < 16
+    assert 2 <= len(table_rows(table)) < 24
 
 
 def _free_port() -> int:

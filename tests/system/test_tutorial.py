@@ -101,7 +101,7 @@ def test_task(task, fmu_dir, tmp_path):
         result = json.loads((tmp_path / "results/libcosim.json").read_text())
         assert result["tool"] == "libcosim" and result["points"] == 10_000 and result["master_order"] == "jacobi"
         assert "[debug]" not in run.stdout  # the log level set before the FMUs load
-        assert result["largest_position_difference"] < 1e-9
-        assert abs(result["final_position_error"] - result["master_final_position_error"]) < 1e-9
+        assert result["largest_position_difference"] < 1e-12
+        assert abs(result["final_position_error"] - result["master_final_position_error"]) < 1e-12
         # the one-step delay of the Jacobi ordering shows against the default ordering
         assert abs(result["final_position_error"] - result["sequential_final_position_error"]) > 1e-6
