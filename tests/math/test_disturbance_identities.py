@@ -37,16 +37,23 @@ def random_estimate(rng, drag=True):
     return (f0, f1, f2, d0, d1, d2)
 
 
+def _floats(a) -> tuple:
+    """A 3-vector as a tuple of Python floats: the law's arithmetic on numpy scalars is several times slower."""
+    return tuple(np.asarray(a, dtype=float).tolist())
+
+
 def evaluate(ctrl, t, x, c, drag=True, psi=True, phi=False):
     p, v, n, w3 = x[:3], x[3:6], x[6:9], x[9:12]
     vel, g, gd, gdd, acc = tilted_path(t)
     force, delta, delta_rate, delta_acceleration = estimate(t, c)
+    force = tuple(_floats(f) for f in force)
+    delta, delta_rate, delta_acceleration = float(delta), float(delta_rate), float(delta_acceleration)
     if drag:
-        out = ctrl.evaluate(tuple(p), tuple(v), tuple(n), tuple(w3), tuple(g), tuple(gd), tuple(gdd), phi, delta,
-                            tuple(v + vel), tuple(acc), delta_rate, delta_acceleration, force, psi)
+        out = ctrl.evaluate(_floats(p), _floats(v), _floats(n), _floats(w3), _floats(g), _floats(gd), _floats(gdd),
+                            phi, delta, _floats(v + vel), _floats(acc), delta_rate, delta_acceleration, force, psi)
     else:
-        out = ctrl.evaluate(tuple(p), tuple(v), tuple(n), tuple(w3), tuple(g), tuple(gd), tuple(gdd), phi,
-                            force=force, psi=psi)
+        out = ctrl.evaluate(_floats(p), _floats(v), _floats(n), _floats(w3), _floats(g), _floats(gd), _floats(gdd),
+                            phi, force=force, psi=psi)
     g_hat = np.array(g) - np.array(force[0]) + (delta * (v + vel) if drag else 0.0)
     return out, g_hat
 
