@@ -12,7 +12,7 @@ its nominal thrust m a / k_T and ϑ̂ stays at the nominal value.
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from rigid_body import angular_acceleration, matrix, rotation_rate
+from rigid_body import angular_acceleration, inertia_and_inverse, rotation_rate
 
 FREE, LOWER, UPPER = 0, -1, 1
 
@@ -45,27 +45,28 @@ def simulate(controller, reference, offset, R0, t_end, plant_mass, plant_k_T, ad
     """
     vehicle = controller.vehicle
     # the plant's inertia is the controller's: only m and k_T differ
-    J = matrix(vehicle.inertia)
-    J_inv = matrix(np.linalg.inv(np.array(vehicle.inertia)))
+    J, J_inv = inertia_and_inverse(vehicle.inertia)
     scale, gravity = plant_k_T / plant_mass, vehicle.gravity
     estimator = controller.new_estimator() if adaptive else None
     gain = estimator.gain if adaptive else 0.0
     lower = estimator.lower if adaptive else -np.inf
     upper = estimator.upper if adaptive else np.inf
 
-    def command(t, x):
-        s = x.tolist()
+    def compute(t, s):  # s: the state as a list of floats
         return controller.compute(tuple(s[:3]), tuple(s[3:6]), tuple(s[6:15]), tuple(s[15:18]), reference.sample(t),
                                   thrust_scale=s[18] if adaptive else None)
 
-    def rate(t, x):
-        c = command(t, x)
+    def command(t, x):
+        return compute(t, x.tolist())
+
+    def rate(t, s):
+        c = compute(t, s)
         return c, (-gain * c.a * c.phi if adaptive else 0.0)
 
     def rhs(t, x, mode):
         s = x.tolist()
         R, w = s[6:15], s[15:18]
-        c, r = rate(t, x)
+        c, r = rate(t, s)
         a = scale * c.thrust
         return np.array(s[3:6] + [a * R[2], a * R[5], a * R[8] - gravity] + rotation_rate(R, w)
                         + angular_acceleration(J, J_inv, w, c.torque) + [0.0 if mode else r, c.lyapunov_decrease])
@@ -88,7 +89,7 @@ def simulate(controller, reference, offset, R0, t_end, plant_mass, plant_k_T, ad
             hit_upper.direction, hit_lower.direction = 1.0, -1.0
             return [hit_upper, hit_lower]
         # clamped: leave when the rate turns inwards
-        leave = lambda t, x: rate(t, x)[1]  # noqa: E731
+        leave = lambda t, x: rate(t, x.tolist())[1]  # noqa: E731
         leave.terminal = True
         leave.direction = -1.0 if mode == UPPER else 1.0
         return [leave]
@@ -137,8 +138,7 @@ def simulate_sampled(controller, reference, offset, R0, t_end, plant_mass, plant
     Returns (t, estimates, commands, states) at the sampling instants.
     """
     vehicle = controller.vehicle
-    J = matrix(vehicle.inertia)
-    J_inv = matrix(np.linalg.inv(np.array(vehicle.inertia)))
+    J, J_inv = inertia_and_inverse(vehicle.inertia)
     scale, gravity = plant_k_T / plant_mass, vehicle.gravity
     estimator = controller.new_estimator()
     start = reference.sample(0.0)

@@ -12,7 +12,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from fmu_controller.quadrotor import QuadrotorController
-from rigid_body import angular_acceleration, matrix, rotation_rate
+from rigid_body import angular_acceleration, inertia_and_inverse, rotation_rate
 
 # A ~1 kg quadrotor with small products of inertia, so that the full J is exercised.
 INERTIA = ((0.0082, 0.0001, -0.0002), (0.0001, 0.0084, 0.0003), (-0.0002, 0.0003, 0.0145))
@@ -55,19 +55,20 @@ def simulate(controller: QuadrotorController, reference, offset, R0, t_end, samp
     """
     vehicle = controller.vehicle
     D = None if drag is None else [d / vehicle.mass for d in drag]
-    J = matrix(vehicle.inertia)
-    J_inv = matrix(np.linalg.inv(np.array(vehicle.inertia)))
+    J, J_inv = inertia_and_inverse(vehicle.inertia)
     scale = vehicle.k_T / vehicle.mass
     gravity = vehicle.gravity
 
-    def command(t, x):
-        s = x.tolist()
+    def compute(t, s):  # s: the state as a list of floats
         return controller.compute(tuple(s[:3]), tuple(s[3:6]), tuple(s[6:15]), tuple(s[15:18]), reference.sample(t))
+
+    def command(t, x):
+        return compute(t, x.tolist())
 
     def rhs(t, x):
         s = x.tolist()
         R, w = s[6:15], s[15:18]
-        c = controller.compute(tuple(s[:3]), tuple(s[3:6]), tuple(R), tuple(w), reference.sample(t))
+        c = compute(t, s)
         a = scale * c.thrust
         acc = [a * R[2], a * R[5], a * R[8] - gravity]
         if D is not None:  # - R diag(drag) Rᵀ v / m

@@ -13,7 +13,7 @@ reports whether they did.
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from rigid_body import angular_acceleration, matrix, rotation_rate
+from rigid_body import angular_acceleration, inertia_and_inverse, rotation_rate
 
 # state layout after the 18 rigid-body entries
 VHAT, DRAW, DLAG, DFILT, CRAW, CLAG, CFILT, THETA, INT_W, INT_PSI, INT_OBS = (
@@ -58,21 +58,22 @@ def simulate(configured, offset, R0, t_end, force=(0.0, 0.0, 0.0), drag=0.0, mas
     vehicle = controller.vehicle
     m, k_T, g = vehicle.mass, vehicle.k_T, vehicle.gravity
     m_t = mass_ratio * m
-    J = matrix(vehicle.inertia)
-    J_inv = matrix(np.linalg.inv(np.array(vehicle.inertia)))
+    J, J_inv = inertia_and_inverse(vehicle.inertia)
     F = np.asarray(force, dtype=float)
     F0, F1, F2 = (float(f) for f in force)
     drives_thrust = estimator.drives_thrust
 
-    def command(t, x):
-        s = x.tolist()
+    def compute(t, s):  # s: the state as a list of floats
         _load(estimator, thrust, s)
         return controller.compute(tuple(s[:3]), tuple(s[3:6]), tuple(s[6:15]), tuple(s[15:18]), reference.sample(t),
                                   s[THETA] if thrust is not None else None, estimator.sample(), psi=True)
 
+    def command(t, x):
+        return compute(t, x.tolist())
+
     def rhs(t, x):
         s = x.tolist()
-        c = command(t, x)
+        c = compute(t, s)
         R, w, vq = s[6:15], s[15:18], s[3:6]
         a = k_T * c.thrust / m_t
         acc = [a * R[2] + (F0 - drag * vq[0]) / m_t, a * R[5] + (F1 - drag * vq[1]) / m_t,

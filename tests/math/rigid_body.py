@@ -7,10 +7,17 @@ state is read once as a list of floats and the rates are written out by hand.
 
 from __future__ import annotations
 
+import numpy as np
+
 
 def matrix(J) -> tuple[tuple[float, ...], ...]:
     """A 3 x 3 array as a tuple of rows of floats."""
     return tuple(tuple(float(J[i][j]) for j in range(3)) for i in range(3))
+
+
+def inertia_and_inverse(inertia) -> tuple[tuple, tuple]:
+    """(J, J⁻¹) as matrix() gives them, for angular_acceleration."""
+    return matrix(inertia), matrix(np.linalg.inv(np.array(inertia, dtype=float)))
 
 
 def rotation_rate(R, w) -> list[float]:

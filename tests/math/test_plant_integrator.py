@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 
 from fmu_plant import PlantParameters, QuadrotorPlant
 from fmu_plant.integrator import substep_count
+from rigid_body import angular_acceleration, inertia_and_inverse, rotation_rate
 
 # Asymmetric, non-diagonal inertia (principal moments about 0.0116, 0.0151, 0.0223 kg·m²).
 FULL_J = ((0.012, 0.0008, -0.0005), (0.0008, 0.015, 0.0011), (-0.0005, 0.0011, 0.022))
@@ -95,29 +96,13 @@ def _inputs(t, hover):
 def _reference_rhs(params):
     """f1-f3 with the attitude as the 9 entries of R (no quaternions), in plain floats."""
     m, g, kT = params.mass, params.gravity, params.thrust_coefficient
-    J = params.inertia
-    Ji = np.linalg.inv(np.array(J)).tolist()
+    J, Ji = inertia_and_inverse(params.inertia)
 
     def rhs(t, y, T, tau):
-        _, _, _, vx, vy, vz, r00, r01, r02, r10, r11, r12, r20, r21, r22, wx, wy, wz = y.tolist()
+        s = y.tolist()
+        R, w = s[6:15], s[15:18]
         a = kT * T / m
-        hx = J[0][0] * wx + J[0][1] * wy + J[0][2] * wz
-        hy = J[1][0] * wx + J[1][1] * wy + J[1][2] * wz
-        hz = J[2][0] * wx + J[2][1] * wy + J[2][2] * wz
-        mx = tau[0] - (wy * hz - wz * hy)
-        my = tau[1] - (wz * hx - wx * hz)
-        mz = tau[2] - (wx * hy - wy * hx)
-        # Ṙ = R S(ω), row by row: (r_i0, r_i1, r_i2) × ... = r_i S(ω)
-        return [
-            vx, vy, vz,
-            a * r02, a * r12, a * r22 - g,
-            r01 * wz - r02 * wy, r02 * wx - r00 * wz, r00 * wy - r01 * wx,
-            r11 * wz - r12 * wy, r12 * wx - r10 * wz, r10 * wy - r11 * wx,
-            r21 * wz - r22 * wy, r22 * wx - r20 * wz, r20 * wy - r21 * wx,
-            Ji[0][0] * mx + Ji[0][1] * my + Ji[0][2] * mz,
-            Ji[1][0] * mx + Ji[1][1] * my + Ji[1][2] * mz,
-            Ji[2][0] * mx + Ji[2][1] * my + Ji[2][2] * mz,
-        ]  # fmt: skip
+        return s[3:6] + [a * R[2], a * R[5], a * R[8] - g] + rotation_rate(R, w) + angular_acceleration(J, Ji, w, tau)
 
     return rhs
 
