@@ -10,11 +10,9 @@ and, with --json FILE, writes the same numbers unrounded: the tests read those.
 The two scripts the README's tasks run (embedded_controller, task 7; libcosim, task 8) are checked there, by
 tests/system/test_tutorial.py, on the JSON they write; this file runs the others.
 
-Where the tool steps in the master's order (the controller, then the plant,
-each with the latest outputs) the two runs are the same computation: bit for
-bit (measured: D = 0), or to round-off where the vehicle is the script's own
-integrator. libcosim steps Jacobi-style and is compared with the master run
-with order="jacobi". Each test is skipped when its tool is not installed
+Each tool here steps in the master's order (the controller, then the plant,
+each with the latest outputs), so the two runs are the same computation: bit
+for bit (measured: D = 0). Each test is skipped when its tool is not installed
 (pip install -e ".[interop]").
 """
 

@@ -21,7 +21,7 @@ from quadfmu.system import read_system
 pytestmark = pytest.mark.slow
 
 H = 0.001
-N_STEPS = 5_000  # 5 s: long enough for the ordering to show (the sequential loop is centimetres off by then)
+N_STEPS = 5_000  # 5 s: long enough for the two orderings to part by more than the 1e-5 m the test asks
 STOP = N_STEPS * H + H / 2  # ecos sums its time and stops before a step past the stop time
 XYZ = (1, 2, 3)
 POSITION = [f"position[{k}]" for k in XYZ]
