@@ -1,9 +1,18 @@
 """Shared fixtures: FMUs built once per test session into a temporary folder; markers by folder."""
 
 import os
+import sys
 from pathlib import Path
 
-import pytest
+# The suite starts hundreds of Python processes (xdist workers, CLI runs, dask workers, FMU hosts). Under
+# PYTHONDONTWRITEBYTECODE each compiles the project's sources and rewrites the test modules again (collection
+# alone: 11 s instead of 3 s, in every worker). The session writes bytecode as Python does by default, into the
+# __pycache__ folders git ignores; dropping the variable here reaches every subprocess the tests start.
+if sys.dont_write_bytecode or os.environ.get("PYTHONDONTWRITEBYTECODE"):
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+    sys.dont_write_bytecode = False
+
+import pytest  # noqa: E402
 
 from quadfmu.export import build_all
 from support import shared_build
