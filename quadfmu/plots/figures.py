@@ -78,7 +78,13 @@ def plot_result(result, path, title: str = "", controller: str = "controller.", 
 
     panels = 4 + (euler is not None or yaw_error is not None) + with_rotors
     rows = (panels + 1) // 2
-    fig = plt.figure(figsize=(12, 4.2 * rows))
+    height = 4.2 * rows
+    fig = plt.figure(figsize=(12, height))
+    # Fixed margins in inches, not tight_layout: measuring every label first costs more than drawing the figure
+    # (a third of the time of a plot), and these panels' labels are of known size.
+    top = 0.75 if title else 0.45
+    fig.subplots_adjust(left=0.65 / 12, right=1 - 0.75 / 12, bottom=0.55 / height, top=1 - top / height,
+                        wspace=0.42, hspace=0.4)
     if title:
         fig.suptitle(title)
     slot = iter(range(1, 2 * rows + 1))
@@ -176,7 +182,6 @@ def plot_result(result, path, title: str = "", controller: str = "controller.", 
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
 
-    fig.tight_layout()
     path = Path(path)
     with atomic_output(path) as partial:
         fig.savefig(partial, dpi=100, format=path.suffix.lower().lstrip(".") or "png")
