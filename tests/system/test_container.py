@@ -126,19 +126,19 @@ def test_fmpy_validate_accepts_the_container(closed_loop_fmu):
 
 
 def test_fmpy_simulate_runs_the_jacobi_loop(closed_loop_fmu, controller_fmu, plant_fmu, jacobi_positions, tmp_path):
+    """fmpy's CLI stepping the container at 1 ms for 4 s; the next test checks the whole 12 s flight on fmpy's
+    default grid."""
     out = tmp_path / "out.csv"
-    result = fmpy_cli("simulate", closed_loop_fmu, "--output-interval", H, "--output-file", out, cwd=tmp_path)
+    result = fmpy_cli("simulate", closed_loop_fmu, "--stop-time", 4.0, "--output-interval", H, "--output-file", out,
+                      cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
-    time, positions, data = read_csv(out)
-    assert len(time) == N_STEPS + 1 and time[-1] == STOP
-    np.testing.assert_allclose(time, H * np.arange(N_STEPS + 1), rtol=0, atol=1e-12)
-    assert np.max(np.abs(positions - jacobi_positions)) < 1e-9
+    time, positions, _ = read_csv(out)
+    assert len(time) == 4001 and time[-1] == 4.0
+    np.testing.assert_allclose(time, H * np.arange(4001), rtol=0, atol=1e-12)
+    assert np.max(np.abs(positions - jacobi_positions[:4001])) < 1e-9
     # the ordering is Jacobi, not the loop without the command delay (which shows within the first 2 s)
     sequential = master_loop(controller_fmu, plant_fmu, 2000, "sequential")[1]
     assert np.max(np.abs(positions[:2001] - sequential)) > 1e-5
-    # from 3 m off, the vehicle ends on the reference
-    assert positions[0].tolist() == [3.0, 0.0, 1.0]
-    assert np.hypot.reduce([data[f"position_error[{k}]"][-1] for k in XYZ]) < 1e-3
 
 
 def test_fmpy_simulate_default_communication_step(closed_loop_fmu, jacobi_positions, tmp_path):
@@ -147,11 +147,14 @@ def test_fmpy_simulate_default_communication_step(closed_loop_fmu, jacobi_positi
     out = tmp_path / "out.csv"
     result = fmpy_cli("simulate", closed_loop_fmu, "--step-size", H, "--output-file", out, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
-    time, positions, _ = read_csv(out)
+    time, positions, data = read_csv(out)
     assert len(time) == 751 and time[-1] == STOP  # 0.001 s doubled four times: 750 intervals
     np.testing.assert_allclose(np.diff(time), 0.016, rtol=0, atol=1e-12)
     rows = np.rint(time / H).astype(int)
     assert np.max(np.abs(positions - jacobi_positions[rows])) < 1e-9
+    # from 3 m off, the vehicle ends on the reference
+    assert positions[0].tolist() == [3.0, 0.0, 1.0]
+    assert np.hypot.reduce([data[f"position_error[{k}]"][-1] for k in XYZ]) < 1e-3
 
 
 def test_parameters_set_at_simulation_time_reach_both_fmus(closed_loop_fmu, controller_fmu, plant_fmu, tmp_path):
