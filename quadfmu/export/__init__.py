@@ -17,7 +17,7 @@ from ..system.ssp import ARCHIVE_NAME
 from ..system.ssp_writer import write_system_folder
 from ..system.vehicles import DEFAULT_VEHICLE
 from .container import CONTAINER_NAME, build_closed_loop_fmu
-from .fmus import BUILD_RECORD, BuildError, build_fmu, build_model, read_build_record
+from .fmus import BUILD_RECORD, BuildError, build_fmu, build_model, builder_digest, read_build_record
 from .freshness import check_fresh, stale_reason, system_record
 from .models import Model, ModelError, load_model, project_model, project_models
 from .ssp_archive import package_ssp, write_system_archive
@@ -30,9 +30,12 @@ __all__ = ["ARCHIVE_NAME", "BuildError", "CONTAINER_NAME", "LOCAL_DIST", "Model"
            "project_model", "project_models", "read_build_record", "stale_reason", "user_cache", "write_ssp_folder",
            "write_system_archive"]
 
-def build_all(out, vehicle: str = DEFAULT_VEHICLE, *, all_platforms: bool = False) -> list[Path]:
+def build_all(out, vehicle: str = DEFAULT_VEHICLE, *, all_platforms: bool = False, reuse_fresh: bool = False
+              ) -> list[Path]:
     """Every model's FMU, the system archive QuadrotorSystem.ssp and the container QuadrotorClosedLoop.fmu, into
     ``out``. ``vehicle``: a packaged vehicle or a vehicle file, the FMUs' start values and the SSD's binding.
+    ``reuse_fresh``: an FMU already in ``out`` whose build record matches its model's sources and ``vehicle``
+    now is kept, not built again (after an edit to the Python controller, the C compilers do not run).
 
     The system's controller is the native one (QuadrotorControllerNative.fmu) when it could be built, the
     Python one otherwise (no C compiler and no ziglang: said in one line); the archive carries both, so that
@@ -47,11 +50,15 @@ def build_all(out, vehicle: str = DEFAULT_VEHICLE, *, all_platforms: bool = Fals
     out.mkdir(parents=True, exist_ok=True)
     fmus = {}
     models = project_models()
+    if reuse_fresh:
+        for model in models:
+            if _fresh_in(out, model, vehicle):
+                fmus[model.name] = out / f"{model.name}.fmu"
     # the native model's C compilers run in the background while pythonfmu packs the others
     with ThreadPoolExecutor(max_workers=1) as pool:
         native = {model.name: pool.submit(build_model, model, out, vehicle, all_platforms=all_platforms)
-                  for model in models if model.kind == "native"}
-        for model in models:
+                  for model in models if model.kind == "native" and model.name not in fmus}
+        for model in (model for model in models if model.name not in fmus):
             try:
                 built = native[model.name].result() if model.name in native else build_model(
                     model, out, vehicle, all_platforms=all_platforms)
@@ -68,6 +75,15 @@ def build_all(out, vehicle: str = DEFAULT_VEHICLE, *, all_platforms: bool = Fals
                                   extra_files={BUILD_RECORD: json.dumps(record, indent=1).encode()})
     container = build_closed_loop_fmu(native or python, plant, out)
     return built + [Path(system), Path(container)]
+
+
+def _fresh_in(out: Path, model, vehicle: str) -> bool:
+    """Whether ``out`` holds ``model``'s FMU (both of a native model's) built from its sources now, for ``vehicle``."""
+    names = [f"{model.name}.fmu"] + ([NATIVE_CONTROLLER_3] if model.name == NATIVE_CONTROLLER else [])
+    records = [read_build_record(out / name) for name in names]
+    digest = model.digest(vehicle, builder_digest())
+    return all(record is not None and record.get("digest") == digest and record.get("vehicle") == vehicle
+               for record in records)
 
 
 def write_ssp_folder(directory, fmu_dir) -> list[Path]:
@@ -92,7 +108,7 @@ def default_system() -> Path:
             record = read_build_record(archive) or {}
             vehicle = record.get("vehicle") if isinstance(record.get("vehicle"), str) else DEFAULT_VEHICLE
             print(f"{archive}: {reason}: building it again", file=sys.stderr)
-            build_all(folder, vehicle)
+            build_all(folder, vehicle, reuse_fresh=True)
             return archive
     folder = LOCAL_DIST if writable_folder(LOCAL_DIST) else user_cache()
     print(f"no {ARCHIVE_NAME} yet: building the FMUs and the system into {folder}/", file=sys.stderr)

@@ -3,6 +3,7 @@
 import json
 import shutil
 import zipfile
+from pathlib import Path
 
 import pytest
 
@@ -38,6 +39,8 @@ def test_an_edited_source_rebuilds_the_default_system_and_a_named_one_is_refused
     assert cli.main(run) == 0
     assert "building the FMUs" in capsys.readouterr().err
     before, carried = _controller_record("dist/QuadrotorSystem.ssp")
+    untouched = {path.name: path.read_bytes() for path in Path("dist").glob("QuadrotorControllerNative*.fmu")}
+    plant = Path("dist/QuadrotorPlant.fmu").read_bytes()
     assert cli.main(run) == 0
     assert capsys.readouterr().err == ""  # fresh: flown as built
 
@@ -49,6 +52,9 @@ def test_an_edited_source_rebuilds_the_default_system_and_a_named_one_is_refused
     after, carried_now = _controller_record("dist/QuadrotorSystem.ssp")
     assert after["digest"] != before["digest"] and carried_now.endswith(b"# an edit after the build\n")
     assert not carried.endswith(b"# an edit after the build\n")
+    # only the stale FMU is built again: the plant and the native controller (its C compilers) are kept
+    assert Path("dist/QuadrotorPlant.fmu").read_bytes() == plant
+    assert {name: Path("dist", name).read_bytes() for name in untouched} == untouched
 
     shutil.copy("dist/QuadrotorSystem.ssp", "mine.ssp")
     with (editable_controller / "saturation.py").open("a") as f:
