@@ -41,11 +41,6 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(getattr(pytest.mark, _FOLDER_MARKERS[folder]))
         if Path(str(item.fspath)).name in _SLOW_FILES:
             item.add_marker(pytest.mark.slow)
-    # Files with slow tests first, the system's first of all, each file's tests kept together: xdist hands the
-    # tests out in this order, and the last ones to run should be short (a 45 s test started last leaves the
-    # other core idle for as long).
-    slow_files = {item.path for item in items if item.get_closest_marker("slow")}
-    items.sort(key=lambda item: (item.path not in slow_files, item.path.parent.name != "system"))
     # The release checks run only when a -m expression names them (-m release, -m "native and not release"):
     # not by default, nor under another marker such as -m native or -m slow.
     if "release" not in (config.getoption("markexpr") or ""):
