@@ -7,7 +7,8 @@ from pathlib import Path
 # The suite starts hundreds of Python processes (xdist workers, CLI runs, dask workers, FMU hosts). Under
 # PYTHONDONTWRITEBYTECODE each compiles the project's sources and rewrites the test modules again (collection
 # alone: 11 s instead of 3 s, in every worker). The session writes bytecode as Python does by default, into the
-# __pycache__ folders git ignores; dropping the variable here reaches every subprocess the tests start.
+# __pycache__ folders git ignores. Dropping the variable here reaches the subprocesses the tests start (but the
+# children multiprocessing starts from this process, which it passes -B as this interpreter was started with).
 if sys.dont_write_bytecode or os.environ.get("PYTHONDONTWRITEBYTECODE"):
     os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
     sys.dont_write_bytecode = False

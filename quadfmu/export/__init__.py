@@ -35,7 +35,8 @@ def build_all(out, vehicle: str = DEFAULT_VEHICLE, *, all_platforms: bool = Fals
     """Every model's FMU, the system archive QuadrotorSystem.ssp and the container QuadrotorClosedLoop.fmu, into
     ``out``. ``vehicle``: a packaged vehicle or a vehicle file, the FMUs' start values and the SSD's binding.
     ``reuse_fresh``: an FMU already in ``out`` whose build record matches its model's sources and ``vehicle``
-    now is kept, not built again (after an edit to the Python controller, the C compilers do not run).
+    now, for this platform, is kept, not built again (after an edit to the Python controller, the native
+    controller is not compiled again).
 
     The system's controller is the native one (QuadrotorControllerNative.fmu) when it could be built, the
     Python one otherwise (no C compiler and no ziglang: said in one line); the archive carries both, so that
@@ -52,7 +53,7 @@ def build_all(out, vehicle: str = DEFAULT_VEHICLE, *, all_platforms: bool = Fals
     models = project_models()
     if reuse_fresh:
         for model in models:
-            if _fresh_in(out, model, vehicle):
+            if _fresh_in(out, model, vehicle, all_platforms):
                 fmus[model.name] = out / f"{model.name}.fmu"
     # the native model's C compilers run in the background while pythonfmu packs the others
     with ThreadPoolExecutor(max_workers=1) as pool:
@@ -66,6 +67,7 @@ def build_all(out, vehicle: str = DEFAULT_VEHICLE, *, all_platforms: bool = Fals
                 print(f"note: {error}; the system's controller is QuadrotorController.fmu (Python)", file=sys.stderr)
                 continue
             fmus[model.name] = built
+    fmus = {model.name: fmus[model.name] for model in models if model.name in fmus}  # the manifests' order
     python, plant = fmus["QuadrotorController"], fmus["QuadrotorPlant"]
     native = fmus.get(NATIVE_CONTROLLER)
     built = list(fmus.values()) + ([out / NATIVE_CONTROLLER_3] if native else [])
@@ -77,13 +79,33 @@ def build_all(out, vehicle: str = DEFAULT_VEHICLE, *, all_platforms: bool = Fals
     return built + [Path(system), Path(container)]
 
 
-def _fresh_in(out: Path, model, vehicle: str) -> bool:
-    """Whether ``out`` holds ``model``'s FMU (both of a native model's) built from its sources now, for ``vehicle``."""
-    names = [f"{model.name}.fmu"] + ([NATIVE_CONTROLLER_3] if model.name == NATIVE_CONTROLLER else [])
-    records = [read_build_record(out / name) for name in names]
+def _fresh_in(out: Path, model, vehicle: str, all_platforms: bool) -> bool:
+    """Whether ``out`` holds ``model``'s FMU (both of a native model's) as this build would make it: from its sources
+    now, for ``vehicle``, with a binary for this platform (a native model), guarded where a C compiler exists (a
+    pythonfmu model)."""
+    from fmpy import platform, platform_tuple
+
+    from .guard import NoCompilerError, find_compiler, is_guarded
+
+    native = model.kind == "native"
+    if native and all_platforms:
+        return False  # the cross-compiled binaries are asked for: built again
+    names = [f"{model.name}.fmu"] + ([NATIVE_CONTROLLER_3] if native else [])
     digest = model.digest(vehicle, builder_digest())
-    return all(record is not None and record.get("digest") == digest and record.get("vehicle") == vehicle
-               for record in records)
+    for name, folder in zip(names, (platform, platform_tuple)):
+        record = read_build_record(out / name)
+        if record is None or record.get("digest") != digest or record.get("vehicle") != vehicle:
+            return False
+        platforms = record.get("platforms")
+        if native and not (isinstance(platforms, dict) and folder in (platforms.get(name) or ())):
+            return False
+    if not native and not is_guarded(out / names[0]):
+        try:
+            find_compiler()
+        except NoCompilerError:
+            return True  # built without a compiler, and there still is none
+        return False
+    return True
 
 
 def write_ssp_folder(directory, fmu_dir) -> list[Path]:

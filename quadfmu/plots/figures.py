@@ -83,7 +83,7 @@ def plot_result(result, path, title: str = "", controller: str = "controller.", 
     # Fixed margins in inches, not tight_layout: measuring every label first costs more than drawing the figure
     # (a third of the time of a plot), and these panels' labels are of known size.
     top = 0.75 if title else 0.45
-    fig.subplots_adjust(left=0.65 / 12, right=1 - 0.75 / 12, bottom=0.55 / height, top=1 - top / height,
+    fig.subplots_adjust(left=0.75 / 12, right=1 - 0.75 / 12, bottom=0.55 / height, top=1 - top / height,
                         wspace=0.42, hspace=0.4)
     if title:
         fig.suptitle(title)

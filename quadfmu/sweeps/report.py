@@ -87,7 +87,7 @@ def _plot_errors(rows, groups, path: Path):
         ax.set_ylabel("runs", fontsize="small")
         ax.grid(True, alpha=0.3)
     axes.flat[0].legend(fontsize="x-small")
-    _margins(fig, 0.6, 0.2, 0.5, 0.15, wspace=0.2, hspace=0.35)
+    _margins(fig, 0.7, 0.2, 0.5, 0.15, wspace=0.22, hspace=0.35)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -215,7 +215,7 @@ def _plot_paired(rows, column, swept, path: Path):
     ax.set_title(f"{len(pairs)} pairs on the same samples (below the line: {second} better)", fontsize="small")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="x-small")
-    _margins(fig, 0.7, 0.15, 0.55, 0.35)
+    _margins(fig, 0.95, 0.15, 0.55, 0.35)  # room for minor tick labels (2x10^-4) when the errors span a decade
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
