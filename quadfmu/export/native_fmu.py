@@ -35,8 +35,10 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import uuid
 import zipfile
+from concurrent.futures import Future
 from pathlib import Path
 from typing import NamedTuple
 from xml.etree import ElementTree as ET
@@ -65,8 +67,8 @@ DEFAULTS_SOURCE = "qc_defaults.c"
 VARIABLES_HEADER = "qc_variables.h"
 VARIABLES_SOURCE = "qc_variables.c"
 # The project's C standard and warnings; -ffp-contract=off keeps a * b + c two roundings, as in Python.
-FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off", "-fvisibility=hidden",
-         "-s")
+FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off", "-fvisibility=hidden")
+LINK_FLAGS = ("-shared", "-s")
 
 _PYTHON_SENTENCE = "Needs a Python 3 runtime with numpy on the host (pythonfmu)."
 _NATIVE_SENTENCE = ("Native C99 code (fmu_controller/native), the same law as QuadrotorController.fmu: needs no "
@@ -388,20 +390,64 @@ def defaults_source(defaults: dict, token: str) -> str:
 
 # ------------------------------------------------------------------------------------------ compiling
 
-def _compile(toolchain: Toolchain, target: Target | None, sources, include: Path, output: Path) -> None:
+def _driver(toolchain: Toolchain, target: Target | None) -> tuple[list[str], bool]:
+    """The compiler command for ``target`` (None: this machine, with the system compiler) and whether it makes ELF."""
     command = list(toolchain.command)
     if toolchain.kind == "zig":
         command += ["-target", target.zig]
-    elf = target is None or target.suffix == ".so"
-    command += [*FLAGS, "-shared", *(["-fPIC"] if elf else []), f"-I{include}", *map(str, sources), "-o", str(output)]
-    if elf:
-        command += ["-lm"]
+    return command, target is None or target.suffix == ".so"
+
+
+def _run_compiler(command, target: Target | None, toolchain: Toolchain) -> None:
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         where = target.fmi3 if target else "this machine"
         detail = (result.stderr or result.stdout).strip().splitlines()
         raise NativeBuildError(f"compiling the native controller for {where} with {toolchain.describe()} failed: "
                                f"{detail[0] if detail else 'exit status ' + str(result.returncode)}")
+
+
+class ObjectFiles:
+    """Object files shared by the FMI 2.0 and 3.0 builds that run side by side: all but the wrapper and the start
+    values are the same bytes in both, so each (target, source, headers) compiles once. A build asking for an
+    object the other is compiling waits for it; the builds take the sources in opposite orders, so that the two
+    compilers work on different files."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self._lock = threading.Lock()
+        self._objects: dict[str, Future] = {}
+
+    def compile(self, toolchain: Toolchain, target: Target | None, source: Path, include: Path) -> Path:
+        h = hashlib.sha256(repr((toolchain, target, FLAGS)).encode())
+        h.update(source.name.encode() + b"\0" + source.read_bytes())
+        for header in sorted(include.glob("*.h")):
+            h.update(header.name.encode() + b"\0" + header.read_bytes())
+        key = h.hexdigest()
+        with self._lock:
+            future = self._objects.get(key)
+            owner = future is None
+            if owner:
+                future = self._objects[key] = Future()
+        if owner:
+            try:
+                command, elf = _driver(toolchain, target)
+                output = self.folder / f"{key[:24]}.o"
+                _run_compiler(command + [*FLAGS, *(["-fPIC"] if elf else []), f"-I{include}", "-c", str(source),
+                                         "-o", str(output)], target, toolchain)
+            except BaseException as error:
+                future.set_exception(error)
+                raise
+            future.set_result(output)
+        return future.result()
+
+
+def _compile(toolchain: Toolchain, target: Target | None, sources, include: Path, output: Path,
+             objects: ObjectFiles) -> None:
+    compiled = [objects.compile(toolchain, target, source, include) for source in sources]
+    command, elf = _driver(toolchain, target)
+    _run_compiler(command + [*LINK_FLAGS, *(["-fPIC"] if elf else []), *map(str, compiled), "-o", str(output)]
+                  + (["-lm"] if elf else []), target, toolchain)
 
 
 def _fat_macho(thin: list[bytes]) -> bytes:
@@ -432,10 +478,11 @@ def _token(fmi_version: int, parts) -> str:
 
 
 def build_native_fmu(out, vehicle: str = DEFAULT_VEHICLE, fmi_version: int = 2, *, cross_compile: bool = True,
-                     toolchain: Toolchain | None = None) -> NativeFmu:
+                     toolchain: Toolchain | None = None, objects: ObjectFiles | None = None) -> NativeFmu:
     """One native FMU (FMI 2.0 or 3.0) into ``out``.
 
     ``cross_compile``: with ziglang, also the Windows, macOS (and, for FMI 3.0, aarch64 Linux) binaries.
+    ``objects``: object files shared with a build of the other FMI version (default: this build's own).
     """
     if fmi_version not in WRAPPERS:
         raise NativeBuildError(f"fmi_version = {fmi_version!r}: the native FMU is built for FMI 2 or 3")
@@ -476,8 +523,13 @@ def build_native_fmu(out, vehicle: str = DEFAULT_VEHICLE, fmi_version: int = 2, 
         (src / "buildDescription.xml").write_bytes(build_description(identifier, source_names))
         (stage / "modelDescription.xml").write_bytes(description)
         c_files = [src / n for n in source_names]
-        objects = Path(tmp) / "binaries"
-        objects.mkdir()
+        if fmi_version == 3:
+            c_files.reverse()  # the other order from the FMI 2.0 build's, which shares the objects
+        binaries = Path(tmp) / "binaries"
+        binaries.mkdir()
+        if objects is None:
+            (Path(tmp) / "objects").mkdir()
+            objects = ObjectFiles(Path(tmp) / "objects")
         darwin = []
         for target in TARGETS:
             platform = target.fmi2 if fmi_version == 2 else target.fmi3
@@ -486,9 +538,9 @@ def build_native_fmu(out, vehicle: str = DEFAULT_VEHICLE, fmi_version: int = 2, 
                 continue
             if fmi_version == 2 and target.fmi3 == "aarch64-linux":
                 continue  # FMI 2.0 names no aarch64 Linux platform
-            thin = objects / f"{target.fmi3}{target.suffix}"
+            thin = binaries / f"{target.fmi3}{target.suffix}"
             try:
-                _compile(toolchain, target if toolchain.kind == "zig" else None, c_files, src, thin)
+                _compile(toolchain, target if toolchain.kind == "zig" else None, c_files, src, thin, objects)
             except NativeBuildError as error:
                 if target is TARGETS[0]:
                     raise
@@ -520,8 +572,9 @@ def build_native_fmus(out, vehicle: str = DEFAULT_VEHICLE, *, cross_compile: boo
     from concurrent.futures import ThreadPoolExecutor
 
     toolchain = find_toolchain()
-    # the two compilers run side by side (each build is its own subprocesses and temporary folder)
-    with ThreadPoolExecutor(max_workers=2) as pool:
+    # the two builds run side by side, each in its own temporary folder, compiling the sources they share once
+    with tempfile.TemporaryDirectory(prefix="build_native_objects_") as shared, ThreadPoolExecutor(max_workers=2) as pool:
+        objects = ObjectFiles(Path(shared))
         builds = [pool.submit(build_native_fmu, out, vehicle, version, cross_compile=cross_compile,
-                              toolchain=toolchain) for version in (2, 3)]
+                              toolchain=toolchain, objects=objects) for version in (2, 3)]
         return [build.result() for build in builds]
