@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import QuadfmuError
 from ..files import atomic_output
 
-__all__ = ["ColumnError", "columns_of", "plot_result"]
+__all__ = ["ColumnError", "columns_of", "margins_in_inches", "plot_result"]
 
 
 class ColumnError(QuadfmuError):
@@ -52,6 +52,14 @@ class columns_of:
         return None if any(c is None for c in columns) else np.column_stack(columns)
 
 
+def margins_in_inches(fig, left, right, bottom, top, wspace=0.0, hspace=0.0) -> None:
+    """Fixed margins, in inches, for a figure of known shape: tight_layout measures every label before the draw,
+    which costs about a third of the time of a plot."""
+    width, height = fig.get_size_inches()
+    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height,
+                        wspace=wspace, hspace=hspace)
+
+
 def plot_result(result, path, title: str = "", controller: str = "controller.", plant: str = "plant.",
                 verdict=None) -> Path:
     """Write a PNG of the run; ``verdict`` (a certificate Verdict) titles the V panel, if given."""
@@ -78,13 +86,8 @@ def plot_result(result, path, title: str = "", controller: str = "controller.", 
 
     panels = 4 + (euler is not None or yaw_error is not None) + with_rotors
     rows = (panels + 1) // 2
-    height = 4.2 * rows
-    fig = plt.figure(figsize=(12, height))
-    # Fixed margins in inches, not tight_layout: measuring every label first costs more than drawing the figure
-    # (a third of the time of a plot), and these panels' labels are of known size.
-    top = 0.75 if title else 0.45
-    fig.subplots_adjust(left=0.75 / 12, right=1 - 0.75 / 12, bottom=0.55 / height, top=1 - top / height,
-                        wspace=0.42, hspace=0.4)
+    fig = plt.figure(figsize=(12, 4.2 * rows))
+    margins_in_inches(fig, 0.75, 0.75, 0.55, 0.75 if title else 0.45, wspace=0.42, hspace=0.4)
     if title:
         fig.suptitle(title)
     slot = iter(range(1, 2 * rows + 1))

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..export import stale_reason
+from ..plots.figures import margins_in_inches
 from .cases import prepare
 from .runner import WarmSystem, simulate_case
 from .spec import SpecError, parse_spec
@@ -41,14 +42,6 @@ def _fig():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _margins(fig, left, right, bottom, top, wspace=0.0, hspace=0.0):
-    """Margins in inches, for the figures of fixed shape: tight_layout measures every label first, which costs
-    about as much as drawing the figure."""
-    width, height = fig.get_size_inches()
-    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height,
-                        wspace=wspace, hspace=hspace)
 
 
 def _plot_errors(rows, groups, path: Path):
@@ -87,7 +80,7 @@ def _plot_errors(rows, groups, path: Path):
         ax.set_ylabel("runs", fontsize="small")
         ax.grid(True, alpha=0.3)
     axes.flat[0].legend(fontsize="x-small")
-    _margins(fig, 0.7, 0.2, 0.5, 0.15, wspace=0.22, hspace=0.35)
+    margins_in_inches(fig, 0.7, 0.2, 0.5, 0.15, wspace=0.22, hspace=0.35)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -215,7 +208,7 @@ def _plot_paired(rows, column, swept, path: Path):
     ax.set_title(f"{len(pairs)} pairs on the same samples (below the line: {second} better)", fontsize="small")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="x-small")
-    _margins(fig, 0.95, 0.15, 0.55, 0.35)  # room for minor tick labels (2x10^-4) when the errors span a decade
+    margins_in_inches(fig, 0.95, 0.15, 0.55, 0.35)  # room for minor tick labels (2x10^-4) when the errors span a decade
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
@@ -243,7 +236,7 @@ def _plot_worst(traces, path: Path):
         ax.grid(True, alpha=0.3)
         ax.tick_params(labelsize="x-small")
     axes[0].legend(fontsize="x-small")
-    _margins(fig, 0.7, 0.15, 0.5, 0.3, wspace=0.3)
+    margins_in_inches(fig, 0.7, 0.15, 0.5, 0.3, wspace=0.3)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
